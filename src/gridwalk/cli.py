@@ -1,0 +1,192 @@
+"""The `gridwalk` command. Bad input of any kind: one line `error: ...` on stderr, exit status 2, nothing written."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from gridwalk import __version__
+from gridwalk.errors import UserError
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse would print usage and exit; we want one line
+        raise UserError(f"{self.prog}: {message}")
+
+
+# (flag, RunConfig field, help). Values stay strings here; config.validate checks them all alike.
+RUN_FLAGS = (
+    ("--map", "map", "map file, or a built-in map: 4x4, 8x8"),
+    ("--out", "out", "output folder (default runs/<map name>)"),
+    ("--seed", "seed", "random seed (default 0)"),
+    ("--episodes", "episodes", "episodes, or auto: 500 and more until the route is shortest (default auto)"),
+    ("--max-episodes", "max_episodes", "cap of --episodes auto (default 128000)"),
+    ("--alpha", "alpha", "learning rate (default 0.1)"),
+    ("--gamma", "gamma", "discount (default 0.99)"),
+    ("--max-steps", "max_steps", "environment steps per episode (default 1000)"),
+    ("--eps-min", "eps_min", "epsilon floor (default 0.01)"),
+    ("--eps-max", "eps_max", "epsilon at episode 0 (default 1.0)"),
+    ("--eps-decay", "eps_decay", "epsilon decay rate per episode (default 0.01)"),
+    ("--ties", "ties", "greedy ties while training: first (lowest index) or random (default first)"),
+    ("--init", "init", "initial Q: zero (the paper) or optimistic (default zero)"),
+    ("--episode", "episode", "block (1000 steps with restarts, the authors') or try (default block)"),
+    ("--time-limit", "time_limit", "steps of one try inside a block, or auto (default auto)"),
+    ("--slippery", "slippery", "slippery moves as Gymnasium's is_slippery: true/false (default false)"),
+    ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
+    ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
+    ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
+    ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
+)
+
+
+def _add_run_flags(p: argparse.ArgumentParser, skip=()):
+    for flag, dest, help_ in RUN_FLAGS:
+        if flag not in skip:
+            p.add_argument(flag, dest=dest, default=None, metavar=dest.upper(), help=help_)
+
+
+def _overrides(args) -> dict:
+    return {dest: getattr(args, dest, None) for _, dest, _ in RUN_FLAGS}
+
+
+def _say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def _progress(attempt) -> None:
+    if sys.stderr.isatty():
+        state = "ok" if attempt.problem is None else attempt.problem
+        print(f"  learned {attempt.episodes} episodes ({attempt.init} start): {state}", file=sys.stderr)
+
+
+def cmd_run(args) -> int:
+    from gridwalk import pipeline
+    from gridwalk.config import resolve
+    from gridwalk.runs import check_out_dir
+
+    cfg = resolve(args.config, _overrides(args))
+    out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
+    check_out_dir(out)
+    t0 = time.perf_counter()
+    res = pipeline.compute(cfg, on_attempt=_progress)
+    pipeline.write(res, out)
+    plan = pipeline.plan_json(res)
+    est = plan["estimated_robot_seconds_by_mode"]
+    _say(f"route ({plan['route_length']} moves, shortest {plan['shortest_length']}): {' '.join(plan['actions'])}")
+    _say(f"coords: {' '.join(f'({x},{y})' for x, y in plan['coords'])}")
+    _say(f"learned in {plan['episodes_used']} episodes; motion plan: {len(plan['motion'])} steps, "
+         f"{sum(plan['motion_calls'].values())} gait calls")
+    _say("estimated robot time: " + ", ".join(
+        f"{m} mode {v:.1f} s ({v / 60:.1f} min){' <- this plan' if m == cfg.motion else ''}"
+        for m, v in est.items()))
+    _say(f"wrote {out}/ (plan.json, dataArray.h, q_table.npy, q_table.csv, training.csv, config.toml) "
+         f"in {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
+                   "seconds", "error")
+
+
+def cmd_batch(args) -> int:
+    import csv
+    import io
+
+    from gridwalk import pipeline
+    from gridwalk.config import resolve
+    from gridwalk.grid import read_map
+    from gridwalk.runs import check_out_dir
+
+    if not args.maps:
+        raise UserError("batch: give at least one map")
+    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
+    out = Path(base.out or "runs/batch")
+    check_out_dir(str(out))
+    rows, used, failed = [], set(), 0
+    for m in args.maps:
+        stem = Path(m).stem or "map"
+        name, k = stem, 2
+        while name in used:
+            name, k = f"{stem}-{k}", k + 1
+        used.add(name)
+        t0 = time.perf_counter()
+        n_rows = n_cols = ""
+        try:
+            grid_rows = read_map(m)
+            n_rows, n_cols = len(grid_rows), len(grid_rows[0])
+            res = pipeline.compute(resolve(args.config, {**_overrides(args), "map": m, "out": None}))
+            pipeline.write(res, str(out / name))
+            plan = pipeline.plan_json(res)
+            rows.append([m, n_rows, n_cols, "ok", plan["route_length"], plan["shortest_length"],
+                         plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
+        except UserError as e:
+            failed += 1
+            rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
+        if sys.stderr.isatty():
+            print(f"  {rows[-1][3]:5s} {m}", file=sys.stderr)
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / ".summary.csv.tmp"
+    tmp.write_text(buf.getvalue(), encoding="utf-8")
+    os.replace(tmp, out / "summary.csv")
+    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+    if failed:
+        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="gridwalk", description="A floor grid to a walking robot: learn, route, plan, export.")
+    p.add_argument("--version", action="version", version=f"gridwalk {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, ...)")
+    run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
+    _add_run_flags(run)
+    run.set_defaults(func=cmd_run)
+
+    batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
+    batch.add_argument("maps", nargs="*", help="map files")
+    batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
+    _add_run_flags(batch, skip=("--map",))
+    batch.set_defaults(func=cmd_batch)
+
+    for module in ("gridwalk.robot.cli", "gridwalk.firmware"):
+        try:
+            mod = __import__(module, fromlist=["register"])
+        except ImportError:
+            continue
+        mod.register(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser().parse_args(argv)
+        if not getattr(args, "func", None):
+            build_parser().print_help()
+            return EXIT_BAD_INPUT
+        return int(args.func(args) or 0)
+    except UserError as e:
+        msg = " ".join(str(e).split())  # exactly one line
+        print(f"error: {msg}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 1
+    except Exception as e:  # a bug of ours: still one line, the traceback on request
+        if os.environ.get("GRIDWALK_DEBUG"):
+            raise
+        print(f"error: internal error {type(e).__name__}: {e} (GRIDWALK_DEBUG=1 shows the traceback)",
+              file=sys.stderr)
+        return 1

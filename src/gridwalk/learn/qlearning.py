@@ -1,0 +1,195 @@
+"""Tabular Q-learning with the paper's defaults, one loop written once.
+
+The loop `_train` is plain Python over numpy arrays; numba compiles it (`train`), and the very same function
+run by CPython (`train_reference`) is the reference the compiled kernel is tested against bit for bit.
+Random numbers come from a splitmix64 stream seeded by the run's seed, so a run is reproducible on any
+machine and in both implementations.
+
+What an "episode" is (see docs/learning.md): by default the authors' notebook reading, a block of
+`max_steps` (1000) environment steps in which the environment restarts whenever the agent reaches the goal,
+falls into a hole or hits the `time_limit` (100, Gymnasium's TimeLimit for FrozenLake-v1); epsilon decays once
+per block. With `restart_in_episode=False` it is the tutorial reading: one try, ended by a hole, the goal or
+`max_steps`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gridwalk.grid import Grid
+
+TIES = ("first", "random")
+INITS = ("zero", "optimistic")
+
+
+@dataclass(frozen=True)
+class QLearningConfig:
+    alpha: float = 0.1
+    gamma: float = 0.99
+    episodes: int = 500
+    max_steps: int = 1000
+    eps_min: float = 0.01
+    eps_max: float = 1.0
+    eps_decay: float = 0.01
+    ties: str = "first"  # greedy ties: lowest action index (the paper's np.argmax) or uniformly random
+    init: str = "zero"  # Q at the start: 0 (the paper) or 1, the largest return (optimistic exploration)
+    restart_in_episode: bool = True
+    time_limit: int = 100
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class History:
+    """One record per episode."""
+
+    ret: np.ndarray  # float64: rewards collected (goals reached, in the block reading)
+    steps: np.ndarray  # int64: environment steps taken
+    epsilon: np.ndarray  # float64
+    success: np.ndarray  # bool: reached the goal at least once
+
+
+def epsilon_schedule(cfg: QLearningConfig, first: int = 0, count: int | None = None) -> np.ndarray:
+    """eps(e) = eps_min + (eps_max - eps_min) * exp(-decay * e), vectorised (one exp per episode is slow)."""
+    n = cfg.episodes - first if count is None else count
+    e = np.arange(first, first + n, dtype=np.float64)
+    return cfg.eps_min + (cfg.eps_max - cfg.eps_min) * np.exp(-cfg.eps_decay * e)
+
+
+def initial_q(grid: Grid, cfg: QLearningConfig) -> np.ndarray:
+    q = np.full((grid.n_states, 4), 1.0 if cfg.init == "optimistic" else 0.0)
+    q[grid.terminal] = 0.0  # nothing follows a hole or the goal
+    return q
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
+
+
+def _uniform(state):
+    """splitmix64: state[0] advances, returns a float in [0, 1) with 53 random bits."""
+    state[0] = state[0] + _GOLDEN
+    z = state[0]
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    z = z ^ (z >> _S31)
+    return float(z >> _S11) * _TO_UNIT
+
+
+def _greedy(q, s, random_ties, rng):
+    best = 0
+    for a in range(1, 4):
+        if q[s, a] > q[s, best]:
+            best = a
+    if not random_ties:
+        return best
+    n_best = 0
+    for a in range(4):
+        if q[s, a] == q[s, best]:
+            n_best += 1
+    if n_best == 1:
+        return best
+    pick = int(_uniform(rng) * n_best)
+    for a in range(4):
+        if q[s, a] == q[s, best]:
+            if pick == 0:
+                return a
+            pick -= 1
+    return best
+
+
+def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps, time_limit,
+           restart_in_episode, random_ties, rng, ret, steps, success):
+    n_out = next_state.shape[2]
+    for e in range(eps.shape[0]):
+        s = start
+        t_in_try = 0
+        total = 0.0
+        won = False
+        n = 0
+        while n < max_steps:
+            if _uniform(rng) < eps[e]:
+                a = int(_uniform(rng) * 4.0)
+            else:
+                a = _greedy(q, s, random_ties, rng)
+            k = 0 if n_out == 1 else int(_uniform(rng) * n_out)
+            s2 = next_state[s, a, k]
+            r = reward[s2]
+            done = terminal[s2]
+            if done:
+                target = r
+            else:
+                target = r + gamma * max(q[s2, 0], q[s2, 1], q[s2, 2], q[s2, 3])
+            q[s, a] += alpha * (target - q[s, a])
+            total += r
+            n += 1
+            t_in_try += 1
+            if r > 0.0:
+                won = True
+            if done or t_in_try >= time_limit:
+                if not restart_in_episode:
+                    break
+                s = start
+                t_in_try = 0
+            else:
+                s = s2
+        ret[e] = total
+        steps[e] = n
+        success[e] = won
+
+
+_compiled = None
+
+
+def _kernel():
+    global _compiled
+    if _compiled is None:
+        import numba  # 0.25 s to import: only when training
+
+        jit = numba.njit(cache=True, nogil=True)
+        # Compile the helpers first and let the loop call the compiled versions.
+        uni = jit(_uniform)
+        greedy = jit(_rebind(_greedy, {"_uniform": uni}))
+        _compiled = jit(_rebind(_train, {"_uniform": uni, "_greedy": greedy}))
+    return _compiled
+
+
+def _rebind(fn, names):
+    """A copy of fn whose global names `names` point at compiled helpers (the source stays written once)."""
+    import types
+
+    g = dict(fn.__globals__)
+    g.update(names)
+    new = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    new.__module__ = fn.__module__
+    new.__qualname__ = fn.__qualname__
+    return new
+
+
+def _run(loop, grid: Grid, cfg: QLearningConfig, q: np.ndarray | None = None):
+    q = initial_q(grid, cfg) if q is None else q
+    eps = epsilon_schedule(cfg)
+    n = eps.shape[0]
+    ret = np.zeros(n)
+    steps = np.zeros(n, dtype=np.int64)
+    success = np.zeros(n, dtype=np.bool_)
+    rng = np.array([np.uint64(cfg.seed & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
+    with np.errstate(over="ignore"):  # splitmix64 wraps on purpose
+        loop(grid.next_state, grid.terminal, grid.reward, np.int64(grid.state(grid.start)), q, eps,
+             float(cfg.alpha), float(cfg.gamma), np.int64(cfg.max_steps), np.int64(cfg.time_limit),
+             bool(cfg.restart_in_episode), cfg.ties == "random", rng, ret, steps, success)
+    return q, History(ret=ret, steps=steps, epsilon=eps, success=success)
+
+
+def train(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
+    """Q-learning on grid with cfg: the compiled kernel (10-25 M steps/s)."""
+    return _run(_kernel(), grid, cfg)
+
+
+def train_reference(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
+    """The same loop run by CPython: slow, for tests of the kernel."""
+    return _run(_train, grid, cfg)

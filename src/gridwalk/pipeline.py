@@ -1,0 +1,166 @@
+"""One run: map -> learn -> route -> motion plan -> outputs. `compute` does all the work in memory (and raises
+UserError before anything is written); `write` puts the result into the run folder atomically."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gridwalk import __version__
+from gridwalk.config import AUTO, RunConfig, to_toml_dict
+from gridwalk.errors import UserError
+from gridwalk.export.header import render_header
+from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
+from gridwalk.learn.budget import Learned, learn
+from gridwalk.learn.exact import value_iteration
+from gridwalk.learn.qlearning import QLearningConfig
+from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion, plan_seconds
+from gridwalk.runs import atomic_dir
+
+EXACT_MAX_STATES = 65_536  # value iteration for the report only on maps up to 256 x 256
+
+
+@dataclass(frozen=True)
+class RunResult:
+    cfg: RunConfig
+    grid: Grid
+    learned: Learned
+    steps: list[MotionStep]
+    gait_seconds: dict[str, float]
+    estimates: dict[str, float]  # robot seconds per motion mode
+    profile_path: Path
+    forward_multiplier: int
+    turn_calls: tuple[int, int]
+    q_optimal: np.ndarray | None
+
+
+def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
+    time_limit = cfg.time_limit
+    if time_limit == AUTO:
+        time_limit = max(100, 4 * grid.shortest_length())
+    return QLearningConfig(
+        alpha=cfg.alpha, gamma=cfg.gamma, max_steps=max(cfg.max_steps, time_limit) if cfg.episode == "block"
+        else cfg.max_steps, eps_min=cfg.eps_min, eps_max=cfg.eps_max, eps_decay=cfg.eps_decay, ties=cfg.ties,
+        init=cfg.init, restart_in_episode=cfg.episode == "block", time_limit=time_limit, seed=cfg.seed,
+    )
+
+
+def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
+    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile
+
+    grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
+    profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
+    profile = load_profile(str(profile_path))
+    multiplier = profile.forward_multiplier if cfg.forward_multiplier == "profile" else int(cfg.forward_multiplier)
+    turn_calls = tuple(profile.turn_calls_per_90)
+    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt)
+    if not learned.ok:
+        a = learned.attempts[-1]
+        hint = "; try --episodes auto" if cfg.episodes != AUTO else f" (cap --max-episodes {cfg.max_episodes})"
+        raise UserError(
+            f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
+        )
+    gait_seconds = {p: gait_duration_s(profile, p) for p in ("forward", "reverse", "turn_left", "turn_right")}
+    plans = {m: plan_motion(learned.route.actions, m, cfg.heading, multiplier, turn_calls) for m in MODES}
+    estimates = {m: plan_seconds(s, gait_seconds) for m, s in plans.items()}
+    q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
+    return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
+                     multiplier, turn_calls, q_opt)
+
+
+def plan_json(res: RunResult) -> dict:
+    grid, learned = res.grid, res.learned
+    route = learned.route
+    n_rows = grid.shape[0]
+    cells = [list(c) for c in route.cells]
+    lc = learned.learner
+    start_state = grid.state(grid.start)
+    exact = None
+    if res.q_optimal is not None:
+        on_route = [grid.state(c) for c in route.cells[:-1]]
+        exact = {
+            "v_start": float(res.q_optimal[start_state].max()),
+            "q_start_learned": float(learned.q[start_state].max()),
+            "max_abs_error_on_route": float(np.abs(learned.q[on_route] - res.q_optimal[on_route]).max()),
+        }
+    return {
+        "gridwalk": __version__,
+        "map": list(grid.rows),
+        "rows": grid.shape[0],
+        "cols": grid.shape[1],
+        "start": list(grid.start),
+        "goal": list(grid.goal),
+        "actions": route.names,
+        "action_ids": list(route.actions),
+        "cells": cells,
+        "coords": [[c, n_rows - 1 - r] for r, c in route.cells],
+        "reached_goal": route.reached_goal,
+        "route_length": len(route.actions),
+        "shortest_length": grid.shortest_length(),
+        "episodes_used": lc.episodes,
+        "learning": {
+            "episodes": "block" if lc.restart_in_episode else "try",
+            "steps_per_episode": lc.max_steps,
+            "time_limit": lc.time_limit,
+            "alpha": lc.alpha, "gamma": lc.gamma,
+            "epsilon": {"min": lc.eps_min, "max": lc.eps_max, "decay": lc.eps_decay},
+            "ties": lc.ties, "init": lc.init, "seed": lc.seed, "slippery": grid.slippery,
+            "env_steps": int(learned.history.steps.sum()),
+            "successful_episodes": int(learned.history.success.sum()),
+            "attempts": [{"episodes": a.episodes, "init": a.init, "ok": a.problem is None,
+                          "problem": a.problem} for a in learned.attempts],
+            "exact": exact,
+        },
+        "motion_mode": res.cfg.motion,
+        "heading": res.cfg.heading,
+        "forward_multiplier": res.forward_multiplier,
+        "turn_calls_per_90": {"left": res.turn_calls[0], "right": res.turn_calls[1]},
+        "motion": [s.as_dict() for s in res.steps],
+        "motion_calls": call_totals(res.steps),
+        "gait_seconds": res.gait_seconds,
+        "estimated_robot_seconds": round(res.estimates[res.cfg.motion], 3),
+        "estimated_robot_seconds_by_mode": {m: round(v, 3) for m, v in res.estimates.items()},
+    }
+
+
+def _csv(header, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def write(res: RunResult, out: str) -> Path:
+    import tomli_w
+
+    grid, learned = res.grid, res.learned
+    plan = plan_json(res)
+    h = learned.history
+    with atomic_dir(out) as tmp:
+        (tmp / "plan.json").write_text(json.dumps(plan, indent=2) + "\n", encoding="utf-8")
+        np.save(tmp / "q_table.npy", learned.q)
+        q_rows = [[s, *grid.cell(s), *(repr(float(v)) for v in learned.q[s])] for s in range(grid.n_states)]
+        (tmp / "q_table.csv").write_text(_csv(["state", "row", "col", *ACTIONS], q_rows), encoding="utf-8")
+        t_rows = ([e, repr(float(h.ret[e])), int(h.steps[e]), repr(float(h.epsilon[e])), int(h.success[e])]
+                  for e in range(len(h.ret)))
+        (tmp / "training.csv").write_text(_csv(["episode", "return", "steps", "epsilon", "success"], t_rows),
+                                          encoding="utf-8")
+        (tmp / "dataArray.h").write_text(
+            render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
+                          source=f"map {Path(res.cfg.map).name}"), encoding="utf-8")
+        # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.
+        (tmp / "map.txt").write_text("\n".join(grid.rows) + "\n", encoding="utf-8")
+        shutil.copyfile(res.profile_path, tmp / "robot.toml")
+        resolved = to_toml_dict(res.cfg)
+        resolved.pop("out", None)
+        resolved.update(map="map.txt", profile="robot.toml")
+        text = "# gridwalk run config, fully resolved: `gridwalk run THIS_FILE --out DIR` reproduces the run.\n"
+        (tmp / "config.toml").write_text(text + tomli_w.dumps(resolved), encoding="utf-8")
+    return Path(out)
