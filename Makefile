@@ -1,0 +1,40 @@
+# gridwalk: `make demo` runs the paper's 4x4 example end to end, `make test` runs every test.
+# Both set up what they need on a fresh Debian machine: apt packages (when missing) and a venv at .venv.
+
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+APT_PKGS := g++ make gcc-avr avr-libc binutils-avr simavr libsimavr-dev
+SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: demo test apt venv bench clean
+
+# Installs the toolchain only when a piece of it is missing (dpkg knows).
+apt:
+	@missing=$$(for p in $(APT_PKGS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing: $$missing"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
+	fi
+
+$(BIN)/gridwalk: pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	@touch $@
+
+venv: $(BIN)/gridwalk
+
+demo: apt venv
+	$(BIN)/gridwalk run examples/paper_4x4.toml --out runs/paper
+	$(BIN)/gridwalk firmware build runs/paper
+	$(BIN)/gridwalk firmware sim runs/paper
+
+test: apt venv
+	$(BIN)/python -m pytest tests
+
+bench: venv
+	$(BIN)/python bench/bench_run.py
+
+clean:
+	rm -rf runs build firmware/build .pytest_cache .hypothesis
