@@ -19,7 +19,6 @@ apt:
 
 $(BIN)/gridwalk: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[test]'
 	@touch $@
 

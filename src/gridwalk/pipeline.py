@@ -154,7 +154,7 @@ def write(res: RunResult, out: str) -> Path:
                                           encoding="utf-8")
         (tmp / "dataArray.h").write_text(
             render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
-                          source=f"map {Path(res.cfg.map).name}"), encoding="utf-8")
+                          map_rows=grid.rows), encoding="utf-8")
         # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.
         (tmp / "map.txt").write_text("\n".join(grid.rows) + "\n", encoding="utf-8")
         shutil.copyfile(res.profile_path, tmp / "robot.toml")

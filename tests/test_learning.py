@@ -1,0 +1,95 @@
+import dataclasses
+import random
+
+import numpy as np
+import pytest
+
+from gridwalk.grid import BUILTIN_MAPS, Grid
+from gridwalk.learn.budget import ladder, learn
+from gridwalk.learn.exact import value_iteration
+from gridwalk.learn.qlearning import QLearningConfig, epsilon_schedule, train, train_reference
+from gridwalk.route import greedy_route
+
+from conftest import PAPER_ROUTE, random_rows
+
+
+def test_epsilon_schedule_is_the_papers():
+    eps = epsilon_schedule(QLearningConfig())
+    assert eps.shape == (500,)
+    assert eps[0] == 1.0
+    for e in (1, 10, 100, 499):
+        assert eps[e] == pytest.approx(0.01 + 0.99 * np.exp(-0.01 * e), rel=1e-15)
+
+
+@pytest.mark.parametrize("kw", [
+    {}, {"ties": "random"}, {"init": "optimistic"}, {"restart_in_episode": False, "ties": "random"},
+    {"restart_in_episode": False, "max_steps": 50, "ties": "random", "init": "optimistic"},
+])
+@pytest.mark.parametrize("slippery", [False, True])
+def test_compiled_kernel_equals_reference_bit_for_bit(kw, slippery):
+    g = Grid(BUILTIN_MAPS["4x4"], slippery=slippery)
+    cfg = QLearningConfig(episodes=6, seed=42, **kw)
+    q1, h1 = train(g, cfg)
+    q2, h2 = train_reference(g, cfg)
+    assert q1.tobytes() == q2.tobytes()
+    for a, b in zip(dataclasses.astuple(h1), dataclasses.astuple(h2)):
+        assert np.array_equal(a, b)
+
+
+def test_reproducible_and_seed_dependent():
+    g = Grid(BUILTIN_MAPS["8x8"])
+    cfg = QLearningConfig(episodes=200, seed=5, ties="random")
+    q1, h1 = train(g, cfg)
+    q2, h2 = train(g, cfg)
+    assert q1.tobytes() == q2.tobytes() and np.array_equal(h1.ret, h2.ret)
+    q3, _ = train(g, dataclasses.replace(cfg, seed=6))
+    assert q1.tobytes() != q3.tobytes()
+
+
+def test_history_records(paper_grid):
+    q, h = train(paper_grid, QLearningConfig())
+    assert len(h.ret) == len(h.steps) == len(h.epsilon) == len(h.success) == 500
+    assert np.all(h.steps == 1000)  # the block reading: every episode is 1000 steps
+    assert h.success.dtype == bool and h.success[-100:].all()
+    assert np.all((h.ret > 0) == h.success)
+    _, h_try = train(paper_grid, QLearningConfig(restart_in_episode=False, ties="random"))
+    assert h_try.steps.max() <= 1000 and h_try.ret.max() == 1.0
+
+
+@pytest.mark.parametrize("seed", range(0, 40, 3))
+def test_paper_defaults_give_the_papers_route(paper_grid, seed):
+    q, _ = train(paper_grid, QLearningConfig(seed=seed))
+    assert greedy_route(paper_grid, q).names == PAPER_ROUTE
+
+
+def test_learned_values_match_the_exact_optimum(paper_grid):
+    q, _ = train(paper_grid, QLearningConfig())
+    q_star = value_iteration(paper_grid, 0.99)
+    assert q_star[0].max() == pytest.approx(0.99 ** 5)
+    route_states = [paper_grid.state(c) for c in greedy_route(paper_grid, q).cells[:-1]]
+    assert np.abs(q[route_states] - q_star[route_states]).max() < 1e-6
+
+
+def test_value_iteration_route_has_bfs_length():
+    rng = random.Random(2)
+    for _ in range(20):
+        g = Grid(random_rows(rng, rng.randint(2, 10), rng.randint(2, 10), 0.2))
+        if g.shortest_length() is None:
+            continue
+        r = greedy_route(g, value_iteration(g))
+        assert r.reached_goal and len(r.actions) == g.shortest_length()
+
+
+def test_ladder():
+    base = QLearningConfig()
+    assert list(ladder(base, 128_000)) == [(500, "zero"), (500, "optimistic"), (2000, "optimistic"),
+                                           (8000, "optimistic"), (32000, "optimistic"),
+                                           (128000, "optimistic"), ]
+    assert list(ladder(dataclasses.replace(base, init="optimistic"), 3000)) == [
+        (500, "optimistic"), (2000, "optimistic"), (3000, "optimistic")]
+    assert list(ladder(base, 100)) == [(100, "zero"), (100, "optimistic")]
+
+
+def test_fixed_budget_is_one_attempt(paper_grid):
+    out = learn(paper_grid, QLearningConfig(), 3, 128_000)
+    assert len(out.attempts) == 1 and out.attempts[0].episodes == 3

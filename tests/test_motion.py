@@ -1,0 +1,58 @@
+import pytest
+
+from gridwalk.grid import DOWN, LEFT, RIGHT, UP
+from gridwalk.motion import call_totals, plan_motion, plan_seconds
+
+PAPER_ACTIONS = [DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT]
+SECONDS = {"forward": 4.9, "reverse": 4.9, "turn_left": 2.7, "turn_right": 2.7}
+
+
+def brief(steps):
+    return [(s.primitive, s.count) for s in steps]
+
+
+def test_heading_mode_turns_only_when_the_direction_changes():
+    steps = plan_motion(PAPER_ACTIONS)
+    assert brief(steps) == [
+        ("forward", 9), ("forward", 9),
+        ("turn_left", 10), ("forward", 9),  # facing Down, Right is on the robot's left
+        ("turn_right", 9), ("forward", 9),
+        ("turn_left", 10), ("forward", 9),
+        ("forward", 9),
+    ]
+    assert [s.move for s in steps] == [0, 1, 2, 2, 3, 3, 4, 4, 5]
+    assert call_totals(steps) == {"forward": 54, "reverse": 0, "turn_left": 20, "turn_right": 9}
+    assert plan_seconds(steps, SECONDS) == pytest.approx(54 * 4.9 + 29 * 2.7)
+
+
+def test_paper_mode_turns_back_after_every_lateral_cell():
+    steps = plan_motion(PAPER_ACTIONS, mode="paper")
+    assert call_totals(steps) == {"forward": 54, "reverse": 0, "turn_left": 30, "turn_right": 27}
+    assert plan_seconds(steps, SECONDS) == pytest.approx(418.5)  # about 7 minutes, as the authors estimated
+    assert brief(plan_motion([UP], mode="paper")) == [("reverse", 3)]
+    assert brief(plan_motion([LEFT], mode="paper")) == [("turn_right", 9), ("forward", 9), ("turn_left", 10)]
+
+
+@pytest.mark.parametrize("heading, action, want", [
+    ("Down", DOWN, []),
+    ("Down", LEFT, [("turn_right", 9)]),
+    ("Down", RIGHT, [("turn_left", 10)]),
+    ("Down", UP, [("turn_right", 18)]),  # 180 deg: two right quarter turns are cheaper (18 < 20 calls)
+    ("Up", RIGHT, [("turn_right", 9)]),
+    ("Left", UP, [("turn_right", 9)]),
+    ("Right", UP, [("turn_left", 10)]),
+])
+def test_turns_from_any_heading(heading, action, want):
+    assert brief(plan_motion([action], heading=heading))[:-1] == want
+
+
+def test_180_takes_the_cheaper_side_and_multiplier_and_calls_are_parameters():
+    assert brief(plan_motion([UP], turn_calls=(7, 9))) == [("turn_left", 14), ("forward", 9)]
+    assert brief(plan_motion([DOWN, DOWN], forward_multiplier=4)) == [("forward", 4), ("forward", 4)]
+
+
+def test_bad_mode_or_heading():
+    with pytest.raises(ValueError):
+        plan_motion([DOWN], mode="zigzag")
+    with pytest.raises(ValueError):
+        plan_motion([DOWN], heading="North")
