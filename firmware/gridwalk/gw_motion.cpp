@@ -1,0 +1,113 @@
+// gridwalk firmware: the motion core. See gw_motion.h.
+#include "gw_motion.h"
+
+#include <math.h>
+
+#include "gw_robot.h"
+
+static const float kRadToDeg = 57.29577951308232f;
+
+static inline float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+// The paper's IK for one leg; false if the target is outside the workspace (the caller then keeps
+// that leg neutral, as the Python side does; validated gaits never get there).
+static bool leg_ik(uint8_t leg, float dx, float dy, float dz, float th[3]) {
+  const bool left = gwr_leg_is_left(leg);
+  const bool front = gwr_leg_is_front(leg);
+  const float den = GWR_HEIGHT0_MM - dz;
+  if (!(den > 0.0f)) return false;
+  const float psi = atanf((left ? (GWR_TOE_OUT_MM + dy) : (GWR_TOE_OUT_MM - dy)) / den);
+  const float gamma = left ? psi - GWR_GAMMA0_RAD : GWR_GAMMA0_RAD - psi;
+  const float A = GWR_L0_MM - dz / cosf(psi);
+  if (!(A > 0.0f)) return false;
+  const float L = sqrtf(A * A + dx * dx);
+  if (!(L <= GWR_LEG_LENGTH_MAX_MM)) return false;
+  float c = L / (2.0f * GWR_SEGMENT_MM);
+  if (c > 1.0f) c = 1.0f;
+  const float beta = 2.0f * acosf(c);
+  const float swing = asinf(dx / L);
+  th[0] = front ? beta * 0.5f - swing : beta * 0.5f + swing;
+  th[1] = beta;
+  th[2] = gamma;
+  return true;
+}
+
+void gw_ik_deg(const GwFeet off, float deg[GW_NJ]) {
+  const float theta0[3] = {GWR_ALPHA0_RAD, GWR_BETA0_RAD, 0.0f};
+  for (uint8_t leg = 0; leg < 4; leg++) {
+    float th[3];
+    if (!leg_ik(leg, off[0][leg], off[1][leg], off[2][leg], th)) {
+      th[0] = theta0[0];
+      th[1] = theta0[1];
+      th[2] = theta0[2];
+    }
+    for (uint8_t k = 0; k < 3; k++) {
+      const uint8_t j = (uint8_t)(3 * leg + k);
+      const float d = gwr_neutral_deg(j) + (float)gwr_sign(j) * (th[k] - theta0[k]) * kRadToDeg + gwr_trim_deg(j);
+      deg[j] = clampf(d, gwr_min_deg(j), gwr_max_deg(j));
+    }
+  }
+}
+
+uint16_t gw_deg_to_counts(float deg) {
+  const float x = (float)GWR_COUNT_0DEG + (float)(GWR_COUNT_180DEG - GWR_COUNT_0DEG) * deg / 180.0f;
+  const float r = floorf(x + 0.5f);
+  if (r <= 0.0f) return 0;
+  if (r >= 4095.0f) return 4095;
+  return (uint16_t)r;
+}
+
+void gw_pose_counts(const float deg[GW_NJ], uint16_t counts[GW_NJ]) {
+  for (uint8_t j = 0; j < GW_NJ; j++) counts[j] = gw_deg_to_counts(deg[j]);
+}
+
+void gw_neutral_deg(float deg[GW_NJ]) {
+  // theta = theta0 for every joint: deg = neutral + trim, within the limits.
+  for (uint8_t j = 0; j < GW_NJ; j++) deg[j] = clampf(gwr_neutral_deg(j) + gwr_trim_deg(j), gwr_min_deg(j), gwr_max_deg(j));
+}
+
+uint8_t gw_gait_moves(uint8_t prim) { return gwr_gait_moves(prim); }
+
+uint16_t gw_gait_move(uint8_t prim, uint8_t m, GwFeet off) { return gwr_gait_move(prim, m, off); }
+
+void GwMover::reset(const float deg[GW_NJ], uint32_t t_rel) {
+  for (uint8_t j = 0; j < GW_NJ; j++) prev_[j] = deg[j];
+  t_ = t_rel;
+}
+
+uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
+  // n = max(1, round(T / tick)), in integers (half up)
+  uint16_t n = (uint16_t)(((uint32_t)T + GWR_TICK_MS / 2) / GWR_TICK_MS);
+  if (n < 1) n = 1;
+  const uint32_t t0 = t_;
+  float deg[GW_NJ];
+  uint16_t counts[GW_NJ];
+  for (uint16_t k = 1; k <= n; k++) {
+    const float f = (float)k / (float)n;
+    for (uint8_t j = 0; j < GW_NJ; j++) {
+      deg[j] = (k == n) ? target[j] : prev_[j] + (target[j] - prev_[j]) * f;
+    }
+    gw_pose_counts(deg, counts);
+    const uint32_t due = t0 + ((uint32_t)k * T + n / 2) / n;
+    p.wait_until(due);
+    const uint8_t err = p.write_pose(counts);
+    if (err) return err;
+  }
+  // The pose reached is remembered for the next move (the authors' firmware lost it).
+  for (uint8_t j = 0; j < GW_NJ; j++) prev_[j] = target[j];
+  t_ = t0 + T;
+  return 0;
+}
+
+uint8_t gw_gait_call(GwPlatform &p, GwMover &mv, uint8_t prim) {
+  const uint8_t nm = gw_gait_moves(prim);
+  for (uint8_t m = 0; m < nm; m++) {
+    GwFeet off;
+    const uint16_t T = gw_gait_move(prim, m, off);
+    float target[GW_NJ];
+    gw_ik_deg(off, target);
+    const uint8_t err = mv.move(p, target, T);
+    if (err) return err;
+  }
+  return 0;
+}

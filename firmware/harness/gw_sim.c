@@ -1,0 +1,378 @@
+/*
+ * gw_sim: run the gridwalk firmware ELF in simavr (ATmega328P, 16 MHz) with a
+ * virtual PCA9685 on the TWI bus and capture the UART.
+ *
+ *   gw_sim FIRMWARE.elf [options]
+ *     --trace FILE        PWM trace CSV: burst,t_ms,channel,counts (one row per LED channel written)
+ *     --log FILE          the serial output, as received
+ *     --summary FILE      JSON summary: end state, times, PCA9685 setup, serial lines with times
+ *     --limit-ms MS       stop after MS simulated milliseconds (default 1800000)
+ *     --send MS:TEXT      type TEXT (plus "\n") into the UART at MS simulated ms; repeatable
+ *     --addr A            7-bit I2C address of the virtual PCA9685 (default 0x40)
+ *     --fail-after N      the device stops answering (NACK) after N pose bursts
+ *     --millis-start V    set the Arduino core's timer0_millis to V right after start-up
+ *
+ * Deterministic: no real-time sleeping (simavr's sleep callback is replaced), the host
+ * clock is only read to report the simulation speed. The run ends when the firmware
+ * sleeps with interrupts off (simavr's cpu_Done), crashes, or at the time limit.
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <stdint.h>
+#include <time.h>
+
+#include <simavr/sim_avr.h>
+#include <simavr/sim_elf.h>
+#include <simavr/sim_irq.h>
+#include <simavr/sim_cycle_timers.h>
+#include <simavr/avr_twi.h>
+#include <simavr/avr_uart.h>
+
+#define F_CPU_HZ 16000000UL
+#define MAX_SENDS 8
+#define MAX_LINES 4096
+#define LINE_MAX_LEN 120
+
+static avr_t *avr;
+
+/* ---------------- virtual PCA9685 ---------------- */
+typedef struct {
+    uint8_t addr7;
+    uint8_t reg[256];
+    uint8_t selected;      /* addressed for write in this transaction */
+    uint8_t have_pointer;  /* first data byte (register pointer) received */
+    uint8_t ptr;
+    uint8_t led_touched[16];
+    int led_writes;        /* LED bytes written in this transaction */
+    long bursts;           /* transactions that wrote LED registers */
+    long transactions;
+    long fail_after;       /* -1: never */
+    int failing;
+    long nacks;
+    long prescale_writes;
+    long sleep_violations; /* PRESCALE written while not in SLEEP */
+    long non_burst_writes; /* LED transactions that did not cover all written channels at once */
+    avr_irq_t *irq;
+    FILE *trace;
+} pca_t;
+
+static pca_t pca;
+
+static double now_ms(void) { return (double)avr->cycle * 1000.0 / (double)F_CPU_HZ; }
+
+static void pca_reply_ack(int ack)
+{
+    avr_raise_irq(pca.irq + TWI_IRQ_INPUT, avr_twi_irq_msg(TWI_COND_ACK, pca.addr7 << 1, ack ? 1 : 0));
+}
+
+static void pca_end_transaction(void)
+{
+    if (pca.selected && pca.led_writes > 0) {
+        double t = now_ms();
+        for (int ch = 0; ch < 16; ch++) {
+            if (!pca.led_touched[ch]) continue;
+            const uint8_t *r = &pca.reg[0x06 + 4 * ch];
+            unsigned on = r[0] | ((r[1] & 0x0F) << 8);
+            unsigned off = r[2] | ((r[3] & 0x0F) << 8);
+            int counts;
+            if (r[3] & 0x10) counts = 0;            /* full off */
+            else if (r[1] & 0x10) counts = 4096;    /* full on */
+            else counts = (int)((off - on) & 0x0FFF);
+            if (pca.trace) fprintf(pca.trace, "%ld,%.3f,%d,%d\n", pca.bursts, t, ch, counts);
+        }
+        pca.bursts++;
+        if (pca.fail_after >= 0 && pca.bursts >= pca.fail_after) pca.failing = 1;
+    }
+    pca.selected = 0;
+    pca.have_pointer = 0;
+    pca.led_writes = 0;
+    memset(pca.led_touched, 0, sizeof pca.led_touched);
+}
+
+static void pca_write_byte(uint8_t v)
+{
+    if (!pca.have_pointer) {
+        pca.ptr = v;
+        pca.have_pointer = 1;
+        return;
+    }
+    uint8_t r = pca.ptr;
+    if (r == 0xFE) {
+        pca.prescale_writes++;
+        if (!(pca.reg[0x00] & 0x10)) pca.sleep_violations++;  /* the chip ignores it then */
+        else pca.reg[r] = v;
+    } else if (r == 0x00) {
+        pca.reg[r] = v & ~0x80;  /* RESTART reads back as 0 after being written 1 */
+    } else {
+        pca.reg[r] = v;
+    }
+    if (r >= 0x06 && r < 0x06 + 64) {
+        pca.led_touched[(r - 0x06) / 4] = 1;
+        pca.led_writes++;
+    }
+    if (pca.reg[0x00] & 0x20) {  /* AI: auto-increment (wraps within the register file) */
+        if (pca.ptr == 0x45) pca.ptr = 0x00;      /* end of LED15: real chip rolls to 0 */
+        else pca.ptr++;
+    }
+}
+
+static void pca_twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)param;
+    avr_twi_msg_irq_t m;
+    m.u.v = value;
+    if (m.u.twi.msg & TWI_COND_STOP) {
+        pca_end_transaction();
+    }
+    if (m.u.twi.msg & TWI_COND_START) {
+        if (pca.selected) pca_end_transaction();  /* repeated start */
+        pca.transactions++;
+        if ((m.u.twi.addr >> 1) == pca.addr7) {
+            if (pca.failing) {
+                pca.nacks++;
+                return;  /* no ACK: the master sees a NACK */
+            }
+            pca.selected = (m.u.twi.addr & 1) ? 2 : 1;
+            pca_reply_ack(1);
+        }
+        return;
+    }
+    if (pca.selected == 1 && (m.u.twi.msg & TWI_COND_WRITE)) {
+        if (pca.failing) { pca.nacks++; return; }
+        pca_write_byte(m.u.twi.data);
+        pca_reply_ack(1);
+    } else if (pca.selected == 2 && (m.u.twi.msg & TWI_COND_READ)) {
+        avr_raise_irq(pca.irq + TWI_IRQ_INPUT,
+                      avr_twi_irq_msg(TWI_COND_READ, pca.addr7 << 1, pca.reg[pca.ptr]));
+        if (pca.reg[0x00] & 0x20) pca.ptr++;
+    }
+}
+
+/* ---------------- UART ---------------- */
+typedef struct { double t_ms; char text[LINE_MAX_LEN]; } line_t;
+static line_t lines[MAX_LINES];
+static int nlines;
+static char cur[LINE_MAX_LEN];
+static int curlen;
+static FILE *serial_log;
+static long uart_bytes;
+
+static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)param;
+    uint8_t c = (uint8_t)value;
+    uart_bytes++;
+    if (serial_log) fputc(c, serial_log);
+    if (c == '\r') return;
+    if (c == '\n') {
+        if (nlines < MAX_LINES) {
+            lines[nlines].t_ms = now_ms();
+            memcpy(lines[nlines].text, cur, (size_t)curlen);
+            lines[nlines].text[curlen] = 0;
+            nlines++;
+        }
+        curlen = 0;
+        return;
+    }
+    if (curlen < LINE_MAX_LEN - 1) cur[curlen++] = (char)c;
+}
+
+typedef struct { double at_ms; char text[64]; size_t pos; int armed; } send_t;
+static send_t sends[MAX_SENDS];
+static int nsends;
+static int uart_xoff;
+
+static void uart_xon_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)value; (void)param;
+    uart_xoff = 0;
+}
+static void uart_xoff_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)value; (void)param;
+    uart_xoff = 1;
+}
+
+/* one byte per call, re-armed every 100 us (a byte at 115200 baud takes about 87 us) */
+static avr_cycle_count_t send_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a;
+    send_t *s = (send_t *)param;
+    if (s->pos < strlen(s->text)) {
+        if (!uart_xoff) {
+            avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT),
+                          (uint8_t)s->text[s->pos]);
+            s->pos++;
+        }
+        return when + F_CPU_HZ / 10000;
+    }
+    return 0;
+}
+
+/* ---------------- run ---------------- */
+static void no_sleep(avr_t *a, avr_cycle_count_t howlong) { (void)a; (void)howlong; }
+
+static uint32_t millis_addr;  /* data-space address of timer0_millis, 0 if unknown */
+static uint32_t millis_start;
+static int millis_set;
+
+static avr_cycle_count_t millis_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)when; (void)param;
+    if (millis_addr) {
+        for (int i = 0; i < 4; i++) a->data[millis_addr + i] = (uint8_t)(millis_start >> (8 * i));
+    }
+    return 0;
+}
+
+static void json_str(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (; *s; s++) {
+        if (*s == '"' || *s == '\\') fprintf(f, "\\%c", *s);
+        else if ((unsigned char)*s < 0x20) fprintf(f, "\\u%04x", (unsigned char)*s);
+        else fputc(*s, f);
+    }
+    fputc('"', f);
+}
+
+static void usage(void)
+{
+    fprintf(stderr, "usage: gw_sim FIRMWARE.elf [--trace F] [--log F] [--summary F] [--limit-ms MS] "
+                    "[--send MS:TEXT]... [--addr A] [--fail-after N] [--millis-start V]\n");
+    exit(2);
+}
+
+int main(int argc, char **argv)
+{
+    const char *elf = NULL, *trace_path = NULL, *log_path = NULL, *summary_path = NULL;
+    double limit_ms = 1800000.0;
+    memset(&pca, 0, sizeof pca);
+    pca.addr7 = 0x40;
+    pca.fail_after = -1;
+    pca.reg[0x00] = 0x11;   /* power-on state: SLEEP | ALLCALL */
+    pca.reg[0x01] = 0x04;   /* OUTDRV */
+    pca.reg[0xFE] = 0x1E;   /* 200 Hz */
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--trace") && v) { trace_path = v; i++; }
+        else if (!strcmp(a, "--log") && v) { log_path = v; i++; }
+        else if (!strcmp(a, "--summary") && v) { summary_path = v; i++; }
+        else if (!strcmp(a, "--limit-ms") && v) { limit_ms = atof(v); i++; }
+        else if (!strcmp(a, "--addr") && v) { pca.addr7 = (uint8_t)strtol(v, NULL, 0); i++; }
+        else if (!strcmp(a, "--fail-after") && v) { pca.fail_after = atol(v); i++; }
+        else if (!strcmp(a, "--millis-start") && v) { millis_start = (uint32_t)strtoul(v, NULL, 0); millis_set = 1; i++; }
+        else if (!strcmp(a, "--send") && v) {
+            const char *colon = strchr(v, ':');
+            if (!colon || nsends >= MAX_SENDS) usage();
+            sends[nsends].at_ms = atof(v);
+            snprintf(sends[nsends].text, sizeof sends[nsends].text, "%s\n", colon + 1);
+            nsends++;
+            i++;
+        }
+        else if (a[0] != '-' && !elf) elf = a;
+        else usage();
+    }
+    if (!elf) usage();
+
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(elf, &fw) != 0) {
+        fprintf(stderr, "gw_sim: cannot read %s\n", elf);
+        return 2;
+    }
+    avr = avr_make_mcu_by_name("atmega328p");
+    if (!avr) { fprintf(stderr, "gw_sim: no atmega328p core\n"); return 2; }
+    avr_init(avr);
+    avr->log = 0;
+    fw.frequency = F_CPU_HZ;
+    avr_load_firmware(avr, &fw);
+    avr->frequency = F_CPU_HZ;
+    avr->sleep = no_sleep;
+
+    for (uint32_t i = 0; i < fw.symbolcount; i++) {
+        if (fw.symbol[i] && !strcmp(fw.symbol[i]->symbol, "timer0_millis"))
+            millis_addr = fw.symbol[i]->addr - 0x800000;
+    }
+    if (millis_set) {
+        if (!millis_addr) { fprintf(stderr, "gw_sim: timer0_millis not found in %s\n", elf); return 2; }
+        avr_cycle_timer_register(avr, F_CPU_HZ / 2000, millis_timer, NULL);  /* at 0.5 ms */
+    }
+
+    if (trace_path) {
+        pca.trace = fopen(trace_path, "w");
+        if (!pca.trace) { perror(trace_path); return 2; }
+        fprintf(pca.trace, "burst,t_ms,channel,counts\n");
+    }
+    if (log_path) {
+        serial_log = fopen(log_path, "wb");
+        if (!serial_log) { perror(log_path); return 2; }
+    }
+
+    static const char *pca_names[2] = { "8<pca.in", "32>pca.out" };
+    pca.irq = avr_alloc_irq(&avr->irq_pool, 0, 2, pca_names);
+    avr_irq_register_notify(pca.irq + TWI_IRQ_OUTPUT, pca_twi_hook, NULL);
+    avr_connect_irq(pca.irq + TWI_IRQ_INPUT, avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), TWI_IRQ_INPUT));
+    avr_connect_irq(avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), TWI_IRQ_OUTPUT), pca.irq + TWI_IRQ_OUTPUT);
+
+    uint32_t flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_out_hook, NULL);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), uart_xon_hook, NULL);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart_xoff_hook, NULL);
+    for (int i = 0; i < nsends; i++) {
+        avr_cycle_count_t at = (avr_cycle_count_t)(sends[i].at_ms * (F_CPU_HZ / 1000));
+        if (at < 1) at = 1;
+        avr_cycle_timer_register(avr, at, send_timer, &sends[i]);
+    }
+
+    struct timespec w0, w1;
+    clock_gettime(CLOCK_MONOTONIC, &w0);
+    avr_cycle_count_t limit = (avr_cycle_count_t)(limit_ms * (F_CPU_HZ / 1000));
+    int state = cpu_Running;
+    while (1) {
+        state = avr_run(avr);
+        if (state == cpu_Done || state == cpu_Crashed) break;
+        if (avr->cycle >= limit) break;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &w1);
+    double wall_s = (double)(w1.tv_sec - w0.tv_sec) + (double)(w1.tv_nsec - w0.tv_nsec) * 1e-9;
+    double sim_ms = now_ms();
+    if (pca.selected) pca_end_transaction();
+    if (curlen > 0 && nlines < MAX_LINES) {  /* unterminated last line */
+        lines[nlines].t_ms = sim_ms;
+        memcpy(lines[nlines].text, cur, (size_t)curlen);
+        lines[nlines].text[curlen] = 0;
+        nlines++;
+    }
+    const char *end = state == cpu_Done ? "done" : state == cpu_Crashed ? "crashed" : "time_limit";
+
+    if (pca.trace) fclose(pca.trace);
+    if (serial_log) fclose(serial_log);
+    FILE *s = summary_path ? fopen(summary_path, "w") : NULL;
+    if (summary_path && !s) { perror(summary_path); return 2; }
+    if (s) {
+        fprintf(s, "{\n  \"end\": \"%s\",\n  \"sim_ms\": %.3f,\n  \"wall_s\": %.4f,\n", end, sim_ms, wall_s);
+        fprintf(s, "  \"speed_vs_real_time\": %.2f,\n", wall_s > 0 ? sim_ms / 1000.0 / wall_s : 0.0);
+        fprintf(s, "  \"pca9685\": {\"addr\": %d, \"mode1\": %d, \"mode2\": %d, \"prescale\": %d, "
+                   "\"prescale_writes\": %ld, \"prescale_ignored\": %ld, \"bursts\": %ld, "
+                   "\"transactions\": %ld, \"nacks\": %ld},\n",
+                pca.addr7, pca.reg[0], pca.reg[1], pca.reg[0xFE], pca.prescale_writes,
+                pca.sleep_violations, pca.bursts, pca.transactions, pca.nacks);
+        fprintf(s, "  \"uart_bytes\": %ld,\n  \"lines\": [", uart_bytes);
+        for (int i = 0; i < nlines; i++) {
+            fprintf(s, "%s\n    {\"t_ms\": %.3f, \"text\": ", i ? "," : "", lines[i].t_ms);
+            json_str(s, lines[i].text);
+            fputc('}', s);
+        }
+        fprintf(s, "\n  ]\n}\n");
+        fclose(s);
+    }
+    fprintf(stderr, "gw_sim: end=%s sim=%.1f ms wall=%.3f s bursts=%ld lines=%d\n",
+            end, sim_ms, wall_s, pca.bursts, nlines);
+    return state == cpu_Crashed ? 3 : 0;
+}

@@ -1,0 +1,333 @@
+"""`gridwalk firmware build|sim|flash RUN_DIR`: the UNO firmware for a run folder.
+
+build  copies the sketch (firmware/gridwalk/) with the run's dataArray.h and the run profile's generated
+       gw_profile.h into RUN_DIR/firmware/gridwalk/ (a sketch folder that opens in the Arduino IDE), builds it
+       with firmware/Makefile (avr-gcc) into RUN_DIR/firmware/, and prints flash and SRAM use.
+sim    runs that very ELF in simavr (firmware/harness/gw_sim.c: virtual PCA9685 at the profile's address,
+       UART capture), writes RUN_DIR/firmware/sim/{trace.csv,serial.log,summary.json}, and checks the poses
+       against gridwalk.robot.plan_poses of the run's plan.
+flash  uploads RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude (optiboot: -c arduino -b 115200).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from gridwalk.errors import UserError
+
+MCU = "atmega328p"
+FLASH_USABLE = 32256  # UNO: 32 KB minus the 512 B optiboot bootloader
+SRAM = 2048
+SIM_START_MS = 100.0  # the simulated "start" line is typed at this time
+SKETCH = "gridwalk"
+
+
+def firmware_dir() -> Path:
+    """The firmware sources (sketch, Makefile, harness): the repository's firmware/ folder."""
+    env = os.environ.get("GRIDWALK_FIRMWARE_DIR")
+    d = Path(env) if env else Path(__file__).resolve().parents[2] / "firmware"
+    if not (d / "Makefile").is_file() or not (d / SKETCH / f"{SKETCH}.ino").is_file():
+        raise UserError(f"firmware sources not found at {d} (set GRIDWALK_FIRMWARE_DIR to the repository's firmware/)")
+    return d
+
+
+def have_toolchain() -> str | None:
+    """None if avr-gcc, the Arduino core and simavr are present, else what is missing."""
+    missing = [t for t in ("avr-gcc", "avr-size", "avr-objcopy") if not shutil.which(t)]
+    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
+        missing.append("arduino-core-avr")
+    if not Path("/usr/include/simavr/sim_avr.h").is_file():
+        missing.append("libsimavr-dev")
+    return ", ".join(missing) or None
+
+
+def _run_dir(path: str) -> Path:
+    d = Path(path)
+    if not d.is_dir():
+        raise UserError(f"run folder {path}: not a folder")
+    if not (d / "dataArray.h").is_file():
+        raise UserError(f"run folder {path}: no dataArray.h (make one with `gridwalk run ... --out {path}`)")
+    return d
+
+
+def run_profile(run: Path) -> Path:
+    """The run's robot profile: config.toml's `profile` (relative to the run folder), else the default."""
+    from gridwalk.robot import DEFAULT_PROFILE
+
+    cfg = run / "config.toml"
+    if cfg.is_file():
+        try:
+            data = tomllib.loads(cfg.read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise UserError(f"{cfg}: {e}") from None
+        prof = data.get("profile")
+        if prof:
+            p = Path(prof)
+            p = p if p.is_absolute() else run / p
+            if not p.is_file():
+                raise UserError(f"{cfg}: profile {prof} not found")
+            return p
+    return Path(DEFAULT_PROFILE)
+
+
+def export_profile_header(profile: Path, out: Path) -> None:
+    """gw_profile.h for `profile` into `out` (via firmware/tools/profile_header.py)."""
+    tools = firmware_dir() / "tools"
+    sys.path.insert(0, str(tools))
+    try:
+        import profile_header
+    finally:
+        sys.path.remove(str(tools))
+    out.mkdir(parents=True, exist_ok=True)
+    profile_header.export(str(profile), str(out))
+    if not (out / "gw_profile.h").is_file():
+        raise UserError(f"robot export wrote no gw_profile.h into {out}")
+
+
+def _make(args: list[str], what: str) -> str:
+    cmd = ["make", "--no-print-directory", "-C", str(firmware_dir())] + args
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        tail = "\n".join((r.stdout + r.stderr).strip().splitlines()[-15:])
+        raise UserError(f"{what} failed ({' '.join(cmd)}):\n{tail}")
+    return r.stdout
+
+
+@dataclass(frozen=True)
+class Sizes:
+    flash: int
+    sram: int
+
+    def text(self) -> str:
+        return (f"flash {self.flash} B ({100 * self.flash / FLASH_USABLE:.1f}% of {FLASH_USABLE}), "
+                f"SRAM {self.sram} B ({100 * self.sram / SRAM:.1f}% of {SRAM}, static)")
+
+
+def elf_sizes(elf: Path) -> Sizes:
+    """Flash (.text + .data) and static SRAM (.data + .bss + .noinit) of an AVR ELF, from avr-size -A."""
+    r = subprocess.run(["avr-size", "-A", str(elf)], capture_output=True, text=True, check=True)
+    sec = {}
+    for line in r.stdout.splitlines():
+        m = re.match(r"^(\.\w+)\s+(\d+)\s+\d+", line)
+        if m:
+            sec[m.group(1)] = int(m.group(2))
+    return Sizes(sec.get(".text", 0) + sec.get(".data", 0),
+                 sec.get(".data", 0) + sec.get(".bss", 0) + sec.get(".noinit", 0))
+
+
+def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Sizes:
+    run = _run_dir(run_path)
+    fw = firmware_dir()
+    out = (run / "firmware").resolve()
+    sketch = out / SKETCH
+    if sketch.exists():
+        shutil.rmtree(sketch)
+    sketch.mkdir(parents=True)
+    for f in sorted((fw / SKETCH).iterdir()):
+        if f.suffix in (".ino", ".h", ".cpp"):
+            shutil.copy2(f, sketch / f.name)
+    shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
+    export_profile_header(run_profile(run), sketch)
+    (out / "build").mkdir(parents=True, exist_ok=True)
+    _make([f"SKDIR={sketch}", f"BUILD={out / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
+           f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
+    for ext in ("elf", "hex"):
+        shutil.copy2(out / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
+    sizes = elf_sizes(out / f"{SKETCH}.elf")
+    (out / "size.json").write_text(json.dumps(
+        {"flash_bytes": sizes.flash, "sram_static_bytes": sizes.sram, "flash_usable": FLASH_USABLE,
+         "sram": SRAM, "start_delay_ms": int(start_delay_ms)}, indent=2) + "\n")
+    if not quiet:
+        print(f"built {out / (SKETCH + '.hex')}: {sizes.text()}")
+    return sizes
+
+
+def harness(build_dir: Path) -> Path:
+    _make([f"BUILD={build_dir}", "harness"], "simavr harness build")
+    return build_dir / "gw_sim"
+
+
+def read_trace(path: Path) -> tuple[list[float], list[list[int]]]:
+    """Bursts of the PWM trace: (time ms, counts by channel 0..15, -1 where not written)."""
+    times: list[float] = []
+    poses: list[list[int]] = []
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            b = int(row["burst"])
+            while len(poses) <= b:
+                poses.append([-1] * 16)
+                times.append(float(row["t_ms"]))
+            poses[b][int(row["channel"])] = int(row["counts"])
+    return times, poses
+
+
+def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None = SIM_START_MS,
+             extra: list[str] | None = None, build_dir: Path | None = None) -> dict:
+    """Run an ELF in the harness; returns the summary (with "trace", "log" paths)."""
+    out.mkdir(parents=True, exist_ok=True)
+    sim = harness(build_dir or (out / "harness"))
+    cmd = [str(sim), str(elf), "--trace", str(out / "trace.csv"), "--log", str(out / "serial.log"),
+           "--summary", str(out / "summary.json"), "--limit-ms", str(limit_ms)]
+    if send_start_ms is not None:
+        cmd += ["--send", f"{send_start_ms}:start"]
+    cmd += extra or []
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode not in (0,):
+        raise UserError(f"simavr harness failed ({r.returncode}): {r.stderr.strip()}")
+    summary = json.loads((out / "summary.json").read_text())
+    summary["trace"] = str(out / "trace.csv")
+    summary["log"] = str(out / "serial.log")
+    return summary
+
+
+def check_against_plan(summary: dict, profile, plan: list[dict]) -> dict:
+    """Compare a simulated run with gridwalk.robot.plan_poses: the poses after the start (the first burst is the
+    power-up neutral), their times relative to the plan's t = 0 burst, every move's duration, the log."""
+    import numpy as np
+
+    from gridwalk.robot import plan_poses
+
+    ps = plan_poses(profile, plan)
+    times, poses = read_trace(Path(summary["trace"]))
+    ch = list(profile.servos.channel)
+    got = np.array([[p[c] for c in ch] for p in poses[1:]], dtype=np.int64)  # joint order
+    t = np.array(times[1:]) - (times[1] if len(times) > 1 else 0.0)
+    lines = [ln["text"] for ln in summary["lines"]]
+    done_t = next((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "done"), None)
+    res = {"poses": len(got), "expected_poses": len(ps), "end": summary["end"], "log_ends_done": lines[-1:] == ["done"],
+           "moved_after_done": bool(done_t is not None and any(tt > done_t for tt in times))}
+    if len(got) == len(ps):
+        diff = np.abs(got - ps.counts)
+        res["max_count_diff"] = int(diff.max())
+        res["exact_fraction"] = float((diff == 0).mean())
+        res["max_time_diff_ms"] = float(np.abs(t - ps.t_ms).max())
+        # every move: from the pose it starts at to its last tick, against the gait's move time
+        from gridwalk.robot.gaits import gait
+
+        durations = []
+        for st in plan:
+            g = gait(profile, st["primitive"])
+            durations += [int(m) for m in g.ms] * int(st["count"])
+        tick = profile.gait.tick_ms
+        from gridwalk.robot.poses import ticks
+
+        idx, start_t, worst = 0, 0.0, 0.0
+        for T in durations:
+            idx += ticks(T, tick)
+            end_t = t[idx]
+            worst = max(worst, abs((end_t - start_t) - T) / T)
+            start_t = end_t
+        res["worst_move_time_error"] = worst
+    return res
+
+
+def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> dict:
+    run = _run_dir(run_path)
+    out = (run / "firmware").resolve()
+    elf = out / f"{SKETCH}.elf"
+    if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
+        build(run_path, quiet=quiet)
+    from gridwalk.robot import load_profile, plan_duration_s
+
+    profile = load_profile(run_profile(run))
+    plan = None
+    if (run / "plan.json").is_file():
+        plan = json.loads((run / "plan.json").read_text()).get("motion")
+    if limit_ms is None:
+        limit_ms = 60000.0 + (plan_duration_s(profile, plan) * 1000.0 * 1.2 if plan else 1800000.0)
+    summary = simulate(elf, out / "sim", limit_ms, build_dir=out / "build",
+                       extra=["--addr", str(profile.pwm.i2c_address)])
+    report = {"summary": {k: v for k, v in summary.items() if k != "lines"}}
+    if plan:
+        report["check"] = check_against_plan(summary, profile, plan)
+    (out / "sim" / "check.json").write_text(json.dumps(report, indent=2) + "\n")
+    if not quiet:
+        s = summary
+        print(f"simavr: {s['end']} after {s['sim_ms'] / 1000:.1f} s simulated in {s['wall_s']:.1f} s "
+              f"({s['speed_vs_real_time']:.1f}x real time); {s['pca9685']['bursts']} pose bursts; "
+              f"log: {out / 'sim' / 'serial.log'}")
+        c = report.get("check")
+        if c:
+            ok = (c["poses"] == c["expected_poses"] and c.get("max_count_diff", 99) <= 1 and c["log_ends_done"]
+                  and not c["moved_after_done"] and c.get("worst_move_time_error", 1) <= 0.05)
+            print(f"check vs plan_poses: {c['poses']}/{c['expected_poses']} poses, max count diff "
+                  f"{c.get('max_count_diff')}, worst move time error {100 * c.get('worst_move_time_error', 1):.2f}%, "
+                  f"ends with done: {c['log_ends_done']}, moved after done: {c['moved_after_done']} -> "
+                  f"{'OK' if ok else 'MISMATCH'}")
+            if not ok:
+                raise UserError(f"simulated firmware does not reproduce the plan (see {out / 'sim' / 'check.json'})")
+    return report
+
+
+def flash_command(hex_path: Path, port: str, baud: int = 115200) -> list[str]:
+    return ["avrdude", "-c", "arduino", "-p", MCU, "-P", port, "-b", str(baud), "-D",
+            "-U", f"flash:w:{hex_path}:i"]
+
+
+def flash(run_path: str, port: str, baud: int = 115200, dry_run: bool = False) -> list[str]:
+    run = _run_dir(run_path)
+    hexf = (run / "firmware" / f"{SKETCH}.hex").resolve()
+    if not hexf.is_file():
+        raise UserError(f"{hexf} not found: run `gridwalk firmware build {run_path}` first")
+    cmd = flash_command(hexf, port, baud)
+    print(" ".join(cmd))
+    if dry_run:
+        return cmd
+    if not shutil.which("avrdude"):
+        raise UserError("avrdude not found (apt-get install avrdude)")
+    if subprocess.run(cmd).returncode != 0:
+        raise UserError(f"avrdude failed on {port}")
+    return cmd
+
+
+# ---------------------------------------------------------------------------------------------------------
+# CLI
+
+def _cmd_build(args) -> int:
+    build(args.run_dir, start_delay_ms=args.start_delay_ms)
+    return 0
+
+
+def _cmd_sim(args) -> int:
+    sim(args.run_dir, limit_ms=args.limit_ms)
+    return 0
+
+
+def _cmd_flash(args) -> int:
+    flash(args.run_dir, args.port, baud=args.baud, dry_run=args.dry_run)
+    return 0
+
+
+def register(subparsers) -> None:
+    fw = subparsers.add_parser("firmware", help="build, simulate (simavr) or flash the UNO firmware of a run")
+    sub = fw.add_subparsers(dest="firmware_command", metavar="SUBCOMMAND")
+    b = sub.add_parser("build", help="build RUN_DIR/firmware/ (sketch folder, .elf, .hex) and print the sizes")
+    b.add_argument("run_dir", metavar="RUN_DIR")
+    b.add_argument("--start-delay-ms", type=int, default=3000,
+                   help="neutral wait before the plan starts (a serial 'start' line starts earlier; -1: wait for it)")
+    b.set_defaults(func=_cmd_build)
+    s = sub.add_parser("sim", help="run the built firmware in simavr; trace and log into RUN_DIR/firmware/sim/")
+    s.add_argument("run_dir", metavar="RUN_DIR")
+    s.add_argument("--limit-ms", type=float, default=None, help="simulated time limit (default: plan time + margin)")
+    s.set_defaults(func=_cmd_sim)
+    f = sub.add_parser("flash", help="upload RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude")
+    f.add_argument("run_dir", metavar="RUN_DIR")
+    f.add_argument("--port", required=True, help="serial port of the UNO, e.g. /dev/ttyACM0")
+    f.add_argument("--baud", type=int, default=115200)
+    f.add_argument("--dry-run", action="store_true", help="print the avrdude command without running it")
+    f.set_defaults(func=_cmd_flash)
+
+    def _no_sub(args) -> int:
+        fw.print_help()
+        return 2
+
+    fw.set_defaults(func=_no_sub)
