@@ -12,7 +12,7 @@ import pytest
 
 from gridwalk.cli import main
 
-from conftest import PAPER, PAPER_ROUTE
+from samples import PAPER, PAPER_ROUTE
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_TEXT = "\n".join(PAPER) + "\n"

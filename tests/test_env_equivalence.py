@@ -6,7 +6,7 @@ import pytest
 
 from gridwalk.grid import BUILTIN_MAPS, Grid
 
-from conftest import random_rows
+from samples import random_rows
 
 gym_fl = pytest.importorskip("gymnasium.envs.toy_text.frozen_lake")
 

@@ -6,7 +6,7 @@ import pytest
 from gridwalk.errors import UserError
 from gridwalk.grid import BUILTIN_MAPS, Grid, make_grid, parse_map, read_map
 
-from conftest import PAPER
+from samples import PAPER
 
 
 @pytest.mark.parametrize("text", [

@@ -10,7 +10,7 @@ from gridwalk.grid import Grid
 from gridwalk.motion import plan_motion
 from gridwalk.route import table1_coords
 
-from conftest import PAPER
+from samples import PAPER
 
 MAIN = r"""
 #include "dataArray.h"

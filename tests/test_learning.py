@@ -10,7 +10,7 @@ from gridwalk.learn.exact import value_iteration
 from gridwalk.learn.qlearning import QLearningConfig, epsilon_schedule, train, train_reference
 from gridwalk.route import greedy_route
 
-from conftest import PAPER_ROUTE, random_rows
+from samples import PAPER_ROUTE, random_rows
 
 
 def test_epsilon_schedule_is_the_papers():

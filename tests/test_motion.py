@@ -1,10 +1,15 @@
 import pytest
 
 from gridwalk.grid import DOWN, LEFT, RIGHT, UP
-from gridwalk.motion import call_totals, plan_motion, plan_seconds
+from gridwalk.motion import call_totals, plan_motion
+from gridwalk.robot import DEFAULT_PROFILE, load_profile, plan_duration_s
 
 PAPER_ACTIONS = [DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT]
-SECONDS = {"forward": 4.9, "reverse": 4.9, "turn_left": 2.7, "turn_right": 2.7}
+
+
+def plan_seconds(steps):
+    """The paper robot's time for a plan (its forward call takes 4.9 s and a turn call 2.7 s)."""
+    return plan_duration_s(load_profile(DEFAULT_PROFILE), [s.as_dict() for s in steps])
 
 
 def brief(steps):
@@ -22,13 +27,13 @@ def test_heading_mode_turns_only_when_the_direction_changes():
     ]
     assert [s.move for s in steps] == [0, 1, 2, 2, 3, 3, 4, 4, 5]
     assert call_totals(steps) == {"forward": 54, "reverse": 0, "turn_left": 20, "turn_right": 9}
-    assert plan_seconds(steps, SECONDS) == pytest.approx(54 * 4.9 + 29 * 2.7)
+    assert plan_seconds(steps) == pytest.approx(54 * 4.9 + 29 * 2.7)
 
 
 def test_paper_mode_turns_back_after_every_lateral_cell():
     steps = plan_motion(PAPER_ACTIONS, mode="paper")
     assert call_totals(steps) == {"forward": 54, "reverse": 0, "turn_left": 30, "turn_right": 27}
-    assert plan_seconds(steps, SECONDS) == pytest.approx(418.5)  # about 7 minutes, as the authors estimated
+    assert plan_seconds(steps) == pytest.approx(418.5)  # about 7 minutes, as the authors estimated
     assert brief(plan_motion([UP], mode="paper")) == [("reverse", 3)]
     assert brief(plan_motion([LEFT], mode="paper")) == [("turn_right", 9), ("forward", 9), ("turn_left", 10)]
 

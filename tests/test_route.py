@@ -9,7 +9,7 @@ from gridwalk.learn.budget import learn
 from gridwalk.learn.qlearning import QLearningConfig
 from gridwalk.route import check_route, greedy_route, table1_coords
 
-from conftest import PAPER
+from samples import PAPER
 
 
 def q_for(grid, policy):

@@ -80,11 +80,6 @@ def plan_motion(actions, mode: str = "heading", heading: str = "Down", forward_m
     return steps
 
 
-def plan_seconds(steps, gait_seconds: dict[str, float]) -> float:
-    """Robot time of a plan from the duration of one call of each primitive's gait."""
-    return float(sum(s.count * gait_seconds[s.primitive] for s in steps))
-
-
 def call_totals(steps) -> dict[str, int]:
     totals = {p: 0 for p in PRIMITIVES}
     for s in steps:

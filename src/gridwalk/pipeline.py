@@ -20,7 +20,8 @@ from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
 from gridwalk.learn.exact import value_iteration
 from gridwalk.learn.qlearning import QLearningConfig
-from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion, plan_seconds
+from gridwalk.primitives import PRIMITIVES
+from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion
 from gridwalk.runs import atomic_dir
 
 EXACT_MAX_STATES = 65_536  # value iteration for the report only on maps up to 256 x 256
@@ -52,7 +53,7 @@ def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
 
 
 def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
-    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile
+    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile, plan_duration_s
 
     grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
     profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
@@ -66,9 +67,9 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
         raise UserError(
             f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
         )
-    gait_seconds = {p: gait_duration_s(profile, p) for p in ("forward", "reverse", "turn_left", "turn_right")}
+    gait_seconds = {p: gait_duration_s(profile, p) for p in PRIMITIVES}
     plans = {m: plan_motion(learned.route.actions, m, cfg.heading, multiplier, turn_calls) for m in MODES}
-    estimates = {m: plan_seconds(s, gait_seconds) for m, s in plans.items()}
+    estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
     q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
     return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
                      multiplier, turn_calls, q_opt)
@@ -129,6 +130,20 @@ def plan_json(res: RunResult) -> dict:
     }
 
 
+def dumps_json(obj, indent: int = 2, _level: int = 0) -> str:
+    """JSON with lists of plain values (cells, coords, actions) kept on one line, for reading by eye."""
+    pad, inner = " " * (indent * _level), " " * (indent * (_level + 1))
+    if isinstance(obj, dict) and obj:
+        items = [f"{inner}{json.dumps(k)}: {dumps_json(v, indent, _level + 1)}" for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(obj, list) and obj and any(isinstance(v, (dict, list)) for v in obj):
+        flat = all(isinstance(v, list) and not any(isinstance(x, (dict, list)) for x in v) for v in obj)
+        if flat and len(obj) <= 64:
+            return "[" + ", ".join(json.dumps(v, separators=(", ", ": ")) for v in obj) + "]"
+        return "[\n" + ",\n".join(inner + dumps_json(v, indent, _level + 1) for v in obj) + "\n" + pad + "]"
+    return json.dumps(obj, separators=(", ", ": "))
+
+
 def _csv(header, rows) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -144,7 +159,7 @@ def write(res: RunResult, out: str) -> Path:
     plan = plan_json(res)
     h = learned.history
     with atomic_dir(out) as tmp:
-        (tmp / "plan.json").write_text(json.dumps(plan, indent=2) + "\n", encoding="utf-8")
+        (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
         np.save(tmp / "q_table.npy", learned.q)
         q_rows = [[s, *grid.cell(s), *(repr(float(v)) for v in learned.q[s])] for s in range(grid.n_states)]
         (tmp / "q_table.csv").write_text(_csv(["state", "row", "col", *ACTIONS], q_rows), encoding="utf-8")
