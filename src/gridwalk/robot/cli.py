@@ -1,0 +1,131 @@
+"""The `gridwalk robot` command: show a profile, print a gait's timed poses, export the firmware tables.
+
+The main CLI calls `register(subparsers)`; each handler returns an exit code and raises UserError on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from gridwalk.errors import UserError
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    robot = subparsers.add_parser("robot", help="the robot profile: summary, gait poses, firmware tables")
+    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export}")
+    robot.set_defaults(func=lambda args: _usage(robot))
+
+    show = sub.add_parser("show", help="a readable summary of a robot profile")
+    show.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
+    show.set_defaults(func=cmd_show)
+
+    poses = sub.add_parser("poses", help="the timed pose table of one gait call")
+    poses.add_argument("gait", help="forward, reverse, turn_left, turn_right or stand")
+    poses.add_argument("--profile", default=None, help="profile TOML (default: the paper robot)")
+    poses.add_argument("--count", type=_positive, default=1, help="calls of the gait (default 1)")
+    poses.add_argument("--csv", action="store_true", help="CSV: t_ms, 12 servo degrees, 12 counts")
+    poses.set_defaults(func=cmd_poses)
+
+    export = sub.add_parser("export", help="write gw_profile.h and golden/*.json for the firmware")
+    export.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
+    export.add_argument("--out", required=True, help="output folder")
+    export.set_defaults(func=cmd_export)
+    return robot
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+def _usage(parser: argparse.ArgumentParser) -> int:
+    raise UserError("robot: choose a command: show, poses or export (see gridwalk robot --help)")
+
+
+def _load(path):
+    from gridwalk.robot.profile import load_profile
+
+    return load_profile(path)
+
+
+def cmd_show(args) -> int:
+    from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, nominal_motion
+    from gridwalk.robot.poses import gait_stability
+    from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES
+
+    p = _load(args.profile)
+    g, s, w, gp = p.geometry, p.servos, p.pwm, p.gait
+    lines = [
+        f"robot {p.name}  ({p.source})",
+        f"  {p.description}" if p.description else None,
+        "geometry (mm, deg)",
+        f"  segment d {g.segment_mm:g}  hip offset {g.hip_offset_mm:g}  toe-out {g.toe_out_mm:g}  "
+        f"feet spacing {g.feet_spacing_x_mm:g} x {g.feet_spacing_y_mm:g}",
+        f"  alpha0 {g.alpha0_deg:g}  beta0 {g.beta0_deg:g}  gamma0 {math.degrees(g.gamma0_rad):.2f}  "
+        f"L0 {g.L0_mm:.2f}  height0 {g.height0_mm:.2f}  leg length max {g.leg_length_max_mm:g}",
+        f"  body radius {g.body_radius_mm:.2f}  phi0 {math.degrees(g.phi0_rad):.2f}",
+        "servos (joint = channel  sign  neutral  trim  limits)",
+    ]
+    for j in range(12):
+        leg, joint = divmod(j, 3)
+        lines.append(f"  {j:2d} {LEG_NAMES[leg]:>11} {JOINT_NAMES[joint]:<5} = ch {s.channel[j]:2d}  "
+                     f"{s.sign[j]:+d}  {s.neutral_deg[j]:6.2f}  {s.trim_deg[j]:+6.2f}  "
+                     f"{s.min_deg[j]:g}..{s.max_deg[j]:g}")
+    lines += [
+        f"PCA9685 0x{w.i2c_address:02X} at {w.frequency_hz:g} Hz, 0 deg = {w.count_0deg} counts, "
+        f"180 deg = {w.count_180deg} counts",
+        f"gait: step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
+        f"turn {gp.turn_angle_deg:g} deg; body moves {gp.body_move_ms} ms, foot sub-moves "
+        f"{gp.foot_sub_move_ms} ms, tick {gp.tick_ms} ms",
+        "gaits (one call: duration, nominal motion, worst static margin)",
+    ]
+    for name in GAIT_NAMES:
+        ga = all_gaits(p)[name]
+        m = nominal_motion(p, ga)
+        st = gait_stability(p, name)
+        lines.append(f"  {name:<10} {ga.duration_s:5.2f} s  {len(ga.ms):2d} moves  dx {m.dx_mm:+7.2f} mm  "
+                     f"dy {m.dy_mm:+6.2f} mm  yaw {m.yaw_deg:+6.2f} deg  margin {st.tick_margin_mm:5.1f} mm")
+    lines += [
+        f"calibration: turn calls per 90 deg left {p.turn_calls_per_90[0]}, right {p.turn_calls_per_90[1]}; "
+        f"forward multiplier {p.forward_multiplier}; cell {p.cell_size_mm:g} mm",
+    ]
+    print("\n".join(x for x in lines if x is not None))
+    return 0
+
+
+def cmd_poses(args) -> int:
+    from gridwalk.robot.ctables import stream_csv
+    from gridwalk.robot.poses import gait_poses
+
+    p = _load(args.profile)
+    st = gait_poses(p, args.gait, args.count)
+    out = sys.stdout
+    if args.csv:
+        out.write(stream_csv(st.t_ms, st.deg, st.counts))
+        return 0
+    out.write(f"# {args.gait} x{args.count} on {p.name}: {len(st)} poses, {st.duration_s:.3f} s "
+              f"(servo degrees then PCA9685 counts, joints 0..11 = 3*leg + joint)\n")
+    out.write(f"{'t_ms':>8} " + " ".join(f"{'d' + str(j):>6}" for j in range(12)) + "  "
+              + " ".join(f"{'c' + str(j):>4}" for j in range(12)) + "\n")
+    for t, d, c in zip(st.t_ms, st.deg, st.counts):
+        out.write(f"{t:8.1f} " + " ".join(f"{v:6.2f}" for v in d) + "  " + " ".join(f"{v:4d}" for v in c) + "\n")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from gridwalk.robot.ctables import export
+
+    p = _load(args.profile)
+    try:
+        written = export(p, args.out)
+    except OSError as e:
+        raise UserError(f"cannot write {args.out}: {e.strerror or e}") from None
+    print(f"wrote {len(written)} files to {args.out} (gw_profile.h, golden/)")
+    return 0

@@ -1,0 +1,302 @@
+"""Gaits as data: keyframe tables expanded into move tables (feet offsets 3x4 mm + move time ms).
+
+A keyframe either moves the body (a new body pose in the ground frame of the call, all feet planted) or steps one
+foot (lift, move, lower: three sub-moves) to a new ground position. Feet offsets of every move follow from the
+body pose and the feet's ground positions, so a table cannot make a planted foot slide unless it says so; the
+nominal displacement and yaw are then measured back from the move table alone (rigid fit of the planted feet),
+which is how the firmware's tables are checked too.
+
+Forward creep (one call, rear-before-front on each side, body leaning away from the stepping side; body
+travel as a fraction of the call's 1.5 step lengths, 105 mm nominal):
+    lean right, body 0.075 | LR, LF half steps
+    lean left,  body 0.3   | RR, RF full steps
+    lean right, body 0.7   | LR, LF full steps
+    lean left,  body 0.925 | RR, RF half steps
+    centred,    body 1.0
+Reverse creep is its mirror image in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
+paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
+rotate the body by f with all feet planted. The right turn is its mirror image in y.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from gridwalk.errors import UserError
+from gridwalk.primitives import PRIMITIVES
+from gridwalk.robot.kinematics import REASONS, UnreachableError, neutral_feet, solve
+from gridwalk.robot.profile import LEG_NAMES, RobotProfile
+
+GAIT_NAMES: tuple[str, ...] = PRIMITIVES + ("stand",)
+LF, LR, RF, RR = 0, 1, 2, 3
+_SHORT = ("LF", "LR", "RF", "RR")
+
+# Body travel of the creep's five body moves as a fraction of the call's travel (1.5 step lengths). A grid
+# search (steps of 0.025) for the largest worst-case static margin of the paper robot found 0.075 / 0.925 for
+# the half-step moves (19.4 mm; even fifths give 8.7 mm: the body is too far forward when a front leg lifts).
+CREEP_BODY = (0.075, 0.3, 0.7, 0.925, 1.0)
+
+
+@dataclass(frozen=True)
+class Gait:
+    """One call of a gait: moves[i] takes the feet to `feet[i]` (offsets 3x4 mm) in `ms[i]` milliseconds."""
+
+    name: str
+    feet: np.ndarray  # (M, 3, 4) float mm, offsets from the neutral stance
+    ms: np.ndarray  # (M,) int
+    labels: tuple[str, ...]  # what each move does, for tables and logs
+
+    @property
+    def duration_ms(self) -> int:
+        return int(self.ms.sum())
+
+    @property
+    def duration_s(self) -> float:
+        return self.duration_ms / 1000.0
+
+
+class _Builder:
+    """Tracks the body pose (x, y, yaw) and feet ground positions (2x4) in the call's ground frame."""
+
+    def __init__(self, profile: RobotProfile):
+        self.p = profile
+        self.corner = neutral_feet(profile)[:2]
+        self.ground = self.corner.copy()
+        self.body = np.zeros(3)
+        self.lift = np.zeros(4)
+        self.feet: list[np.ndarray] = []
+        self.ms: list[int] = []
+        self.labels: list[str] = []
+
+    def _offsets(self) -> np.ndarray:
+        x, y, yaw = self.body
+        c, s = math.cos(yaw), math.sin(yaw)
+        rel = self.ground - np.array([[x], [y]])
+        local = np.array([[c, s], [-s, c]]) @ rel  # ground -> body frame
+        return np.vstack([local - self.corner, self.lift[None, :]])
+
+    def _emit(self, ms: int, label: str) -> None:
+        self.feet.append(self._offsets())
+        self.ms.append(int(ms))
+        self.labels.append(label)
+
+    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body") -> None:
+        self.body = np.array([x, y, yaw], dtype=float)
+        self._emit(self.p.gait.body_move_ms, label)
+
+    def step(self, leg: int, gx: float, gy: float) -> None:
+        """Lift, carry to ground position (gx, gy), lower: the paper's three ~100 ms foot sub-moves."""
+        t = self.p.gait.foot_sub_move_ms
+        self.lift[leg] = self.p.gait.lift_height_mm
+        self._emit(t, f"lift {_SHORT[leg]}")
+        self.ground[:, leg] = (gx, gy)
+        self._emit(t, f"move {_SHORT[leg]}")
+        self.lift[leg] = 0.0
+        self._emit(t, f"lower {_SHORT[leg]}")
+
+    def gait(self, name: str) -> Gait:
+        return Gait(name, np.array(self.feet), np.array(self.ms, dtype=np.int64), tuple(self.labels))
+
+
+def _forward(profile: RobotProfile) -> Gait:
+    g = profile.gait
+    s, e = g.step_length_mm, g.lean_mm
+    travel = 1.5 * s
+    b = _Builder(profile)
+    cx = b.corner[0]
+
+    def feet_to(legs, ahead):
+        for leg in legs:
+            b.step(leg, cx[leg] + ahead, b.corner[1, leg])
+
+    b.body_to(CREEP_BODY[0] * travel, -e, label="lean right")
+    feet_to((LR, LF), 0.5 * s)
+    b.body_to(CREEP_BODY[1] * travel, +e, label="lean left")
+    feet_to((RR, RF), s)
+    b.body_to(CREEP_BODY[2] * travel, -e, label="lean right")
+    feet_to((LR, LF), 1.5 * s)
+    b.body_to(CREEP_BODY[3] * travel, +e, label="lean left")
+    feet_to((RR, RF), 1.5 * s)
+    b.body_to(CREEP_BODY[4] * travel, 0.0, label="centre")
+    return b.gait("forward")
+
+
+def _turn_left(profile: RobotProfile) -> Gait:
+    g = profile.gait
+    f = math.radians(g.turn_angle_deg)
+    e = g.lean_mm
+    b = _Builder(profile)
+    # The paper's turn position: each foot at body_radius * (cos, sin)(phi_i + f), phi_i its corner angle.
+    r = profile.geometry.body_radius_mm
+    phi = np.arctan2(b.corner[1], b.corner[0])
+    target = r * np.vstack([np.cos(phi + f), np.sin(phi + f)])
+
+    # Rotated left feet sit further back (front) and inward (rear), which pulls the support triangles behind
+    # the body centre; the body follows the front foot's backward shift, 1/3 then 2/3 of it, and the right
+    # rear foot steps before the right front. Without this the right-front lift had a -3.3 mm margin; with it
+    # the worst margin is about 19.6 mm (a grid search over both shifts and both step orders).
+    back = target[0, LF] - b.corner[0, LF]
+    b.body_to(back / 3, -e, label="lean right")
+    for leg in (LF, LR):
+        b.step(leg, *target[:, leg])
+    b.body_to(2 * back / 3, +e, label="lean left")
+    for leg in (RR, RF):
+        b.step(leg, *target[:, leg])
+    b.body_to(0.0, 0.0, f, label="rotate")
+    return b.gait("turn_left")
+
+
+def _mirror(gait: Gait, name: str, axis: int) -> Gait:
+    """Mirror a gait in x (axis 0: front <-> rear) or y (axis 1: left <-> right)."""
+    swap = [LR, LF, RR, RF] if axis == 0 else [RF, RR, LF, LR]
+    feet = gait.feet[:, :, swap].copy()
+    feet[:, axis, :] *= -1
+    names = dict(zip(_SHORT, [_SHORT[i] for i in swap]))
+    labels = []
+    for lab in gait.labels:
+        word, _, rest = lab.partition(" ")
+        if rest in names:
+            labels.append(f"{word} {names[rest]}")
+        elif axis == 1 and rest in ("left", "right"):
+            labels.append(f"{word} {'right' if rest == 'left' else 'left'}")
+        else:
+            labels.append(lab)
+    return Gait(name, feet, gait.ms.copy(), tuple(labels))
+
+
+def _stand(profile: RobotProfile) -> Gait:
+    b = _Builder(profile)
+    b.body_to(0.0, 0.0, label="neutral")
+    return b.gait("stand")
+
+
+def _build(profile: RobotProfile) -> dict[str, Gait]:
+    fwd = _forward(profile)
+    left = _turn_left(profile)
+    return {
+        "forward": fwd,
+        "reverse": _mirror(fwd, "reverse", 0),
+        "turn_left": left,
+        "turn_right": _mirror(left, "turn_right", 1),
+        "stand": _stand(profile),
+    }
+
+
+@lru_cache(maxsize=32)
+def all_gaits(profile: RobotProfile) -> dict[str, Gait]:
+    """All gaits of the profile, keyed by name (the four primitives, then "stand")."""
+    return _build(profile)
+
+
+def gait(profile: RobotProfile, name: str) -> Gait:
+    table = all_gaits(profile)
+    if name not in table:
+        raise UserError(f"unknown gait {name!r}; known: {', '.join(GAIT_NAMES)}")
+    return table[name]
+
+
+def gait_duration_s(profile: RobotProfile, name: str) -> float:
+    """Duration of one call of the gait (the sum of its move times), seconds."""
+    return gait(profile, name).duration_s
+
+
+# Which gait parameters shape which gait, for error messages.
+_PARAMS = {
+    "forward": "[gait].step_length_mm / lift_height_mm / lean_mm",
+    "reverse": "[gait].step_length_mm / lift_height_mm / lean_mm",
+    "turn_left": "[gait].turn_angle_deg / lift_height_mm / lean_mm",
+    "turn_right": "[gait].turn_angle_deg / lift_height_mm / lean_mm",
+    "stand": "[geometry] / [servos]",
+}
+
+
+def check_gaits(profile: RobotProfile) -> None:
+    """Refuse a profile whose gaits leave the workspace or the servo limits, naming gait, move and leg."""
+    for name, g in _build(profile).items():
+        sol = solve(profile, g.feet)
+        if not sol.ok.all():
+            m, leg = (int(i) for i in np.argwhere(~sol.ok)[0])
+            raise UserError(
+                f"robot profile {profile.source or profile.name}: {_PARAMS[name]} make gait {name!r} move {m} "
+                f"({g.labels[m]}) unreachable for leg {leg} ({LEG_NAMES[leg]}): {REASONS[int(sol.reason[m, leg])]}")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Analysis: nominal motion from the move table, and static stability.
+
+def _rigid_fit(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """R, d minimising |p - (R q + d)| over 2xk point sets (2-D Kabsch), and the worst residual."""
+    pc, qc = p.mean(axis=1, keepdims=True), q.mean(axis=1, keepdims=True)
+    h = (q - qc) @ (p - pc).T
+    yaw = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    d = pc - R @ qc
+    return R, d, float(np.abs(p - (R @ q + d)).max())
+
+
+@dataclass(frozen=True)
+class Motion:
+    dx_mm: float  # body displacement of one call, in the body frame at its start
+    dy_mm: float
+    yaw_deg: float
+    slip_mm: float  # worst non-rigid motion of planted feet (0 for a sound table)
+
+
+def nominal_motion(profile: RobotProfile, g: Gait) -> Motion:
+    """Body displacement and yaw of one call, measured from the move table: during each move the planted feet
+    (z offset 0 before and after) stay put on the ground, so the body moves by their rigid fit."""
+    corner = neutral_feet(profile)[:2]
+    prev = np.zeros((3, 4))
+    pose_R, pose_t = np.eye(2), np.zeros((2, 1))
+    slip = 0.0
+    for feet in g.feet:
+        planted = (np.abs(prev[2]) < 1e-9) & (np.abs(feet[2]) < 1e-9)
+        if planted.sum() < 2:
+            raise UserError(f"gait {g.name!r} has a move with fewer than two planted feet")
+        p = (corner + prev[:2])[:, planted]
+        q = (corner + feet[:2])[:, planted]
+        R, d, res = _rigid_fit(p, q)
+        slip = max(slip, res)
+        pose_t = pose_t + pose_R @ d
+        pose_R = pose_R @ R
+        prev = feet
+    yaw = math.degrees(math.atan2(pose_R[1, 0], pose_R[0, 0]))
+    return Motion(float(pose_t[0, 0]), float(pose_t[1, 0]), yaw, slip)
+
+
+def support_margin(xy: np.ndarray, planted: np.ndarray) -> float:
+    """Signed distance (mm) of the body centre (0, 0) inside the support polygon of the planted feet
+    (convex hull, body frame); negative outside, -inf with fewer than three feet down."""
+    pts = xy[:, planted].T
+    if len(pts) < 3:
+        return -math.inf
+    # Convex hull (monotone chain) of at most four points, counter-clockwise.
+    pts = sorted(map(tuple, pts))
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    upper: list = []
+    for pt in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], pt) <= 0:
+            lower.pop()
+        lower.append(pt)
+    for pt in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], pt) <= 0:
+            upper.pop()
+        upper.append(pt)
+    hull = lower[:-1] + upper[:-1]
+    if len(hull) < 3:
+        return -math.inf
+    margin = math.inf
+    for a, b in zip(hull, hull[1:] + hull[:1]):
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        # Left of a CCW edge is inside: distance of the origin to the edge line.
+        margin = min(margin, (ex * (0 - a[1]) - ey * (0 - a[0])) / math.hypot(ex, ey))
+    return margin
