@@ -58,10 +58,21 @@ def _say(msg: str) -> None:
     print(msg, flush=True)
 
 
-def _progress(attempt) -> None:
-    if sys.stderr.isatty():
-        state = "ok" if attempt.problem is None else attempt.problem
-        print(f"  learned {attempt.episodes} episodes ({attempt.init} start): {state}", file=sys.stderr)
+def _console():
+    """A rich console on stderr when a person is watching, else None (pipes and CI stay plain)."""
+    if not sys.stderr.isatty():
+        return None
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _attempt_printer(console):
+    def show(attempt) -> None:
+        if console is not None:
+            state = "[green]shortest and safe[/]" if attempt.problem is None else f"[yellow]{attempt.problem}[/]"
+            console.print(f"  learned {attempt.episodes} episodes ({attempt.init} start): {state}")
+    return show
 
 
 def cmd_run(args) -> int:
@@ -73,7 +84,12 @@ def cmd_run(args) -> int:
     out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
     check_out_dir(out)
     t0 = time.perf_counter()
-    res = pipeline.compute(cfg, on_attempt=_progress)
+    console = _console()
+    if console is None:
+        res = pipeline.compute(cfg)
+    else:
+        with console.status("learning ..."):
+            res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
     pipeline.write(res, out)
     plan = pipeline.plan_json(res)
     est = plan["estimated_robot_seconds_by_mode"]
@@ -108,6 +124,14 @@ def cmd_batch(args) -> int:
     out = Path(base.out or "runs/batch")
     check_out_dir(str(out))
     rows, used, failed = [], set(), 0
+    console = _console()
+    progress = None
+    if console is not None:
+        from rich.progress import Progress
+
+        progress = Progress(console=console, transient=True)
+        progress.start()
+        task = progress.add_task("maps", total=len(args.maps))
     for m in args.maps:
         stem = Path(m).stem or "map"
         name, k = stem, 2
@@ -127,8 +151,10 @@ def cmd_batch(args) -> int:
         except UserError as e:
             failed += 1
             rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
-        if sys.stderr.isatty():
-            print(f"  {rows[-1][3]:5s} {m}", file=sys.stderr)
+        if progress is not None:
+            progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")
+    if progress is not None:
+        progress.stop()
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
     out.mkdir(parents=True, exist_ok=True)

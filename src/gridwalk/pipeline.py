@@ -64,6 +64,8 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
     if not learned.ok:
         a = learned.attempts[-1]
         hint = "; try --episodes auto" if cfg.episodes != AUTO else f" (cap --max-episodes {cfg.max_episodes})"
+        if cfg.slippery:
+            hint += "; a slippery learner's policy hugs walls and holes, and the robot walks without slipping"
         raise UserError(
             f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
         )
