@@ -36,15 +36,18 @@ void gw_ik_deg(const GwFeet off, float deg[GW_NJ]) {
   const float theta0[3] = {GWR_ALPHA0_RAD, GWR_BETA0_RAD, 0.0f};
   for (uint8_t leg = 0; leg < 4; leg++) {
     float th[3];
-    if (!leg_ik(leg, off[0][leg], off[1][leg], off[2][leg], th)) {
-      th[0] = theta0[0];
-      th[1] = theta0[1];
-      th[2] = theta0[2];
+    bool ok = leg_ik(leg, off[0][leg], off[1][leg], off[2][leg], th);
+    float d[3];
+    for (uint8_t k = 0; ok && k < 3; k++) {
+      const uint8_t j = (uint8_t)(3 * leg + k);
+      d[k] = gwr_neutral_deg(j) + (float)gwr_sign(j) * (th[k] - theta0[k]) * kRadToDeg + gwr_trim_deg(j);
+      if (!(d[k] >= gwr_min_deg(j) && d[k] <= gwr_max_deg(j))) ok = false;
     }
+    // A target outside the workspace or the servo limits is refused, never clamped: that leg stays
+    // neutral, exactly as the Python side does (validated gaits never get here).
     for (uint8_t k = 0; k < 3; k++) {
       const uint8_t j = (uint8_t)(3 * leg + k);
-      const float d = gwr_neutral_deg(j) + (float)gwr_sign(j) * (th[k] - theta0[k]) * kRadToDeg + gwr_trim_deg(j);
-      deg[j] = clampf(d, gwr_min_deg(j), gwr_max_deg(j));
+      deg[j] = ok ? d[k] : clampf(gwr_neutral_deg(j) + gwr_trim_deg(j), gwr_min_deg(j), gwr_max_deg(j));
     }
   }
 }
@@ -66,9 +69,9 @@ void gw_neutral_deg(float deg[GW_NJ]) {
   for (uint8_t j = 0; j < GW_NJ; j++) deg[j] = clampf(gwr_neutral_deg(j) + gwr_trim_deg(j), gwr_min_deg(j), gwr_max_deg(j));
 }
 
-uint8_t gw_gait_moves(uint8_t prim) { return gwr_gait_moves(prim); }
+uint8_t gw_gait_len(uint8_t prim) { return gwr_gait_moves(prim); }
 
-uint16_t gw_gait_move(uint8_t prim, uint8_t m, GwFeet off) { return gwr_gait_move(prim, m, off); }
+uint16_t gw_gait_get_move(uint8_t prim, uint8_t m, GwFeet off) { return gwr_gait_move(prim, m, off); }
 
 void GwMover::reset(const float deg[GW_NJ], uint32_t t_rel) {
   for (uint8_t j = 0; j < GW_NJ; j++) prev_[j] = deg[j];
@@ -100,10 +103,10 @@ uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
 }
 
 uint8_t gw_gait_call(GwPlatform &p, GwMover &mv, uint8_t prim) {
-  const uint8_t nm = gw_gait_moves(prim);
+  const uint8_t nm = gw_gait_len(prim);
   for (uint8_t m = 0; m < nm; m++) {
     GwFeet off;
-    const uint16_t T = gw_gait_move(prim, m, off);
+    const uint16_t T = gw_gait_get_move(prim, m, off);
     float target[GW_NJ];
     gw_ik_deg(off, target);
     const uint8_t err = mv.move(p, target, T);

@@ -29,9 +29,9 @@ void gw_pose_counts(const float deg[GW_NJ], uint16_t counts[GW_NJ]);
 void gw_neutral_deg(float deg[GW_NJ]);
 
 // Gait tables of the profile, by primitive code.
-uint8_t gw_gait_moves(uint8_t prim);
+uint8_t gw_gait_len(uint8_t prim);
 // Feet offsets of move m of the gait and its time in ms.
-uint16_t gw_gait_move(uint8_t prim, uint8_t m, GwFeet off);
+uint16_t gw_gait_get_move(uint8_t prim, uint8_t m, GwFeet off);
 
 // What the motion core needs from the board: a clock, the servo output and the log.
 class GwPlatform {

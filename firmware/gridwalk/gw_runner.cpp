@@ -9,6 +9,7 @@ static_assert(GW_PLAN_LEN >= 1, "dataArray.h: the motion plan is empty");
 static_assert(sizeof(gw_plan_prim) / sizeof(gw_plan_prim[0]) == GW_PLAN_LEN, "gw_plan_prim size != GW_PLAN_LEN");
 static_assert(sizeof(gw_plan_count) / sizeof(gw_plan_count[0]) == GW_PLAN_LEN, "gw_plan_count size != GW_PLAN_LEN");
 static_assert(GW_PRIM_COUNT == GWR_PRIM_COUNT, "dataArray.h and gw_profile.h disagree on the primitives");
+static_assert(GW_N_JOINTS == GW_NJ, "gw_profile.h: not a 12-servo robot");
 
 uint16_t gw_plan_len() { return GW_PLAN_LEN; }
 uint8_t gw_plan_prim_at(uint16_t i) { return i < GW_PLAN_LEN ? gwr_read_u8(&gw_plan_prim[i]) : 0xFF; }

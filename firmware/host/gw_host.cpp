@@ -45,7 +45,7 @@ static int cmd_info() {
   printf("tick_ms %u\nneutral", (unsigned)GWR_TICK_MS);
   for (int j = 0; j < GW_NJ; j++) printf(" %u", c[j]);
   printf("\n");
-  for (uint8_t g = 0; g <= GWR_PRIM_COUNT; g++) printf("gait %u %s moves %u\n", g, GWR_PRIM_NAME(g), gw_gait_moves(g));
+  for (uint8_t g = 0; g <= GWR_PRIM_COUNT; g++) printf("gait %u %s moves %u\n", g, GWR_PRIM_NAME(g), gw_gait_len(g));
   printf("plan_len %u\n", gw_plan_len());
   return 0;
 }

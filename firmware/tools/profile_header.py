@@ -1,33 +1,17 @@
-"""Write gw_profile.h (and golden/ when available) for a robot profile into OUT.
+"""Write gw_profile.h and golden/ for a robot profile into OUT with issue B's `gridwalk robot export`.
 
     python firmware/tools/profile_header.py [PROFILE.toml] OUT
-
-Uses issue B's `gridwalk robot export` when the package has it; until then the temporary stand-in
-stub_profile.py beside this file (same numbers, straight from gridwalk.robot).
 """
 import sys
-from pathlib import Path
 
 
-def export(profile: str | None, out: str) -> str:
-    """Returns which writer was used: "robot-export" or "stub"."""
+def export(profile: str | None, out: str) -> None:
+    from gridwalk.cli import main
     from gridwalk.robot import DEFAULT_PROFILE
-    prof = profile or str(DEFAULT_PROFILE)
-    try:
-        from gridwalk.robot import cli as robot_cli  # noqa: F401  (issue B)
-        has_export = True
-    except ImportError:
-        has_export = False
-    if has_export:
-        from gridwalk.cli import main
-        rc = main(["robot", "export", prof, "--out", out])
-        if rc != 0:
-            raise SystemExit(rc)
-        return "robot-export"
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import stub_profile
-    stub_profile.main(out, prof)
-    return "stub"
+
+    rc = main(["robot", "export", profile or str(DEFAULT_PROFILE), "--out", out])
+    if rc != 0:
+        raise SystemExit(f"gridwalk robot export failed ({rc})")
 
 
 if __name__ == "__main__":
