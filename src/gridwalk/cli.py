@@ -184,12 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_flags(batch, skip=("--map",))
     batch.set_defaults(func=cmd_batch)
 
-    for module in ("gridwalk.robot.cli", "gridwalk.firmware"):
-        try:
-            mod = __import__(module, fromlist=["register"])
-        except ImportError:
-            continue
-        mod.register(sub)
+    from gridwalk import firmware
+    from gridwalk.robot import cli as robot_cli
+
+    robot_cli.register(sub)
+    firmware.register(sub)
     return p
 
 
