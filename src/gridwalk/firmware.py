@@ -88,7 +88,11 @@ def export_profile_header(profile: Path, out: Path) -> None:
     finally:
         sys.path.remove(str(tools))
     out.mkdir(parents=True, exist_ok=True)
-    profile_header.export(str(profile), str(out))
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        profile_header.export(str(profile), str(out))
     if not (out / "gw_profile.h").is_file():
         raise UserError(f"robot export wrote no gw_profile.h into {out}")
 

@@ -44,7 +44,7 @@ def header_for(plan: list[dict]) -> str:
     from gridwalk.motion import MotionStep
 
     steps = [MotionStep(s["primitive"], int(s["count"]), 0, "test") for s in plan]
-    return render_header([1], [(0, 0), (1, 0)], [(0, 1), (0, 0)], steps, source="tests/firmware")
+    return render_header([1], [(0, 0), (1, 0)], [(0, 1), (0, 0)], steps)
 
 
 def make_run(path: Path, plan: list[dict] | None = None, header: str | None = None) -> Path:

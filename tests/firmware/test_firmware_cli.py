@@ -1,0 +1,51 @@
+"""`gridwalk firmware build|sim|flash`: bad input is a one-line error (exit 2); flash runs avrdude for an UNO."""
+import subprocess
+import sys
+
+from conftest import make_run
+
+from gridwalk import firmware as fwmod
+from gridwalk.cli import main
+
+SHORT = [{"primitive": "turn_right", "count": 1}]
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "gridwalk", *args], capture_output=True, text=True)
+
+
+def test_run_dir_without_header(tmp_path):
+    for sub in (["build"], ["sim"], ["flash", "--port", "/dev/null"]):
+        r = _cli("firmware", *sub[:1], str(tmp_path), *sub[1:])
+        assert r.returncode == 2
+        assert r.stderr.startswith("error: ") and "dataArray.h" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_build_sim_flash(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    assert main(["firmware", "build", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert "flash " in out and "SRAM " in out
+    for f in ("gridwalk.elf", "gridwalk.hex", "size.json", "gridwalk/gridwalk.ino", "gridwalk/dataArray.h",
+              "gridwalk/gw_profile.h"):
+        assert (run / "firmware" / f).is_file(), f
+    assert main(["firmware", "sim", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert "-> OK" in out
+    for f in ("trace.csv", "serial.log", "summary.json", "check.json"):
+        assert (run / "firmware" / "sim" / f).is_file(), f
+    assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
+    cmd = capsys.readouterr().out.strip()
+    hexf = (run / "firmware" / "gridwalk.hex").resolve()
+    assert cmd == f"avrdude -c arduino -p atmega328p -P /dev/ttyACM0 -b 115200 -D -U flash:w:{hexf}:i"
+
+
+def test_flash_command():
+    assert fwmod.flash_command("x.hex", "COM3", 57600) == [
+        "avrdude", "-c", "arduino", "-p", "atmega328p", "-P", "COM3", "-b", "57600", "-D", "-U", "flash:w:x.hex:i"]
+
+
+def test_flash_needs_a_build(tmp_path):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    r = _cli("firmware", "flash", str(run), "--port", "/dev/ttyACM0")
+    assert r.returncode == 2 and "firmware build" in r.stderr
