@@ -80,7 +80,9 @@ class _Builder:
         return np.vstack([local - self.corner, self.lift[None, :]])
 
     def _emit(self, ms: int, label: str) -> None:
-        self.feet.append(self._offsets())
+        # Tables are kept to 1 um: the last move is exactly the neutral stance, and the header and golden
+        # files carry the very numbers Python plays.
+        self.feet.append(np.round(self._offsets(), 6) + 0.0)
         self.ms.append(int(ms))
         self.labels.append(label)
 

@@ -19,11 +19,12 @@ is what lets firmware, golden vectors and the twin's commanded poses round-trip 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from gridwalk.errors import UserError
-from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, LEG_NAMES, N_JOINTS, RobotProfile
+from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, LEG_NAMES, N_JOINTS, Geometry, RobotProfile
 
 _FRONT = np.array(LEG_IS_FRONT)
 _LEFT = np.array(LEG_IS_LEFT)
@@ -65,15 +66,19 @@ def neutral_feet(profile: RobotProfile) -> np.ndarray:
 
 
 def theta0(profile: RobotProfile) -> np.ndarray:
-    """Neutral joint angles (3, 4) rad: (alpha0, beta0, 0)."""
-    g = profile.geometry
-    col = np.array([np.radians(g.alpha0_deg), np.radians(g.beta0_deg), 0.0])
-    return np.repeat(col[:, None], 4, axis=1)
+    """Neutral joint angles (3, 4) rad: (alpha0, beta0, 0), taken as the IK of the neutral stance itself so
+    that zero offsets give exactly the neutral servo degrees (radians(30) and the IK differ by an ulp)."""
+    return _theta0(profile.geometry).copy()
 
 
-def _paper_ik(profile: RobotProfile, offsets: np.ndarray):
+@lru_cache(maxsize=16)
+def _theta0(geometry: Geometry) -> np.ndarray:
+    alpha, beta, gamma, *_ = _paper_ik(geometry, np.zeros((3, 4)))
+    return np.stack([alpha, beta, gamma])
+
+
+def _paper_ik(g: Geometry, offsets: np.ndarray):
     """The paper's equations without checks: (alpha, beta, gamma, L, A, den). NaN where outside the domain."""
-    g = profile.geometry
     d = np.asarray(offsets, dtype=float)
     dx, dy, dz = d[..., 0, :], d[..., 1, :], d[..., 2, :]
     den = g.height0_mm - dz
@@ -96,7 +101,7 @@ def solve(profile: RobotProfile, offsets) -> IKSolution:
     if not np.all(np.isfinite(d)):
         raise UnreachableError("foot target is not a finite number")
     with np.errstate(all="ignore"):
-        alpha, beta, gamma, L, A, den = _paper_ik(profile, d)
+        alpha, beta, gamma, L, A, den = _paper_ik(profile.geometry, d)
     reason = np.zeros(alpha.shape, dtype=np.int8)
     reason[L > profile.geometry.leg_length_max_mm] = TOO_FAR
     reason[~(A > 0)] = FOLDED

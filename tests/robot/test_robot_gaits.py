@@ -1,0 +1,179 @@
+"""Gaits as data: durations, neutral start/end, workspace, one foot up at a time, static stability, nominal
+motion; pose streams and motion plans expanded by the interpolation rule of docs/interfaces.md."""
+import math
+
+import numpy as np
+import pytest
+
+from gridwalk.errors import UserError
+from gridwalk.primitives import PRIMITIVES
+from gridwalk.robot import (
+    GAIT_NAMES,
+    PoseStream,
+    fk_offsets,
+    gait,
+    gait_duration_s,
+    gait_poses,
+    load_profile,
+    neutral_feet,
+    nominal_motion,
+    offsets_to_servos,
+    plan_duration_s,
+    plan_poses,
+    servo_deg_to_joint,
+    solve,
+)
+from gridwalk.robot.gaits import support_margin
+from gridwalk.robot.poses import gait_stability, neutral_deg, ticks
+
+P = load_profile()
+CREEP = ("forward", "reverse")
+
+
+def test_gait_names_are_the_primitives_then_stand():
+    assert GAIT_NAMES == PRIMITIVES + ("stand",)
+
+
+def test_durations_hit_the_paper_timing():
+    assert gait_duration_s(P, "forward") == pytest.approx(4.9)
+    assert gait_duration_s(P, "reverse") == pytest.approx(4.9)
+    assert gait_duration_s(P, "turn_left") == pytest.approx(2.7)
+    assert gait_duration_s(P, "turn_right") == pytest.approx(2.7)
+    assert gait_duration_s(P, "stand") == pytest.approx(0.5)
+    with pytest.raises(UserError, match="unknown gait 'walk'"):
+        gait_duration_s(P, "walk")
+
+
+def test_creep_move_table_shape():
+    g = gait(P, "forward")
+    assert g.labels.count("lean right") == 2 and g.labels.count("lean left") == 2
+    lifts = [lab.split()[1] for lab in g.labels if lab.startswith("lift")]
+    assert lifts == ["LR", "LF", "RR", "RF", "LR", "LF", "RR", "RF"]
+    assert gait(P, "reverse").labels[1:7:3] == ("lift LF", "lift LR")
+
+
+@pytest.mark.parametrize("name", GAIT_NAMES)
+def test_gait_starts_and_ends_neutral_inside_workspace(name):
+    g = gait(P, name)
+    assert np.array_equal(g.feet[-1], np.zeros((3, 4)))
+    assert solve(P, g.feet).ok.all()
+    s = gait_poses(P, name)
+    assert np.array_equal(s.deg[0], neutral_deg(P)) and np.array_equal(s.deg[-1], s.deg[0])
+    assert np.allclose(s.deg[0], 90.0, atol=1e-9)
+    # Every interpolated tick is a pose whose FK feet IK back to themselves inside the limits.
+    feet = fk_offsets(P, servo_deg_to_joint(P, s.deg))
+    assert solve(P, feet).ok.all()
+
+
+@pytest.mark.parametrize("name", GAIT_NAMES)
+def test_at_most_one_foot_lifted_and_statically_stable(name):
+    g = gait(P, name)
+    assert ((g.feet[:, 2, :] > 0).sum(axis=1) <= 1).all()
+    st = gait_stability(P, name)
+    assert st.max_lifted <= 1
+    # The body centre stays inside the support triangle (or quadrilateral) by a margin, at the commanded
+    # targets and at every tick of the servo-space interpolation (feet from FK).
+    assert st.keyframe_margin_mm > 15.0
+    assert st.tick_margin_mm > 15.0
+    assert st.planted_z_mm < 3.0
+
+
+@pytest.mark.parametrize("name,dx,yaw", [("forward", 105.0, 0.0), ("reverse", -105.0, 0.0),
+                                         ("turn_left", 0.0, 20.0), ("turn_right", 0.0, -20.0),
+                                         ("stand", 0.0, 0.0)])
+def test_nominal_motion(name, dx, yaw):
+    m = nominal_motion(P, gait(P, name))
+    # Move tables are rounded to 1 um, so a turn is exact to about that.
+    assert m.dx_mm == pytest.approx(dx, abs=1e-5)
+    assert m.dy_mm == pytest.approx(0.0, abs=1e-5)
+    assert m.yaw_deg == pytest.approx(yaw, abs=1e-5)
+    assert m.slip_mm < 1e-5
+
+
+def test_turn_feet_follow_the_papers_turn_position():
+    g = gait(P, "turn_left")
+    corner = neutral_feet(P)[:2]
+    f = math.radians(P.gait.turn_angle_deg)
+    r, phi0 = P.geometry.body_radius_mm, P.geometry.phi0_rad
+    # After the last foot is down, the body only rotates: feet are at the arc positions relative to the
+    # start (shifted by the lean), i.e. their spacing is the rotated corners'.
+    before_rotate = g.feet[-2][:2] + corner
+    lf_minus_rr = before_rotate[:, 0] - before_rotate[:, 3]
+    want = 2 * r * np.array([math.cos(phi0 + f), math.sin(phi0 + f)])
+    assert lf_minus_rr == pytest.approx(want, abs=1e-5)
+
+
+def test_support_margin_geometry():
+    sq = np.array([[60, -60, 60, -60], [60, 60, -60, -60]], dtype=float)
+    assert support_margin(sq, np.ones(4, bool)) == pytest.approx(60)
+    assert support_margin(sq, np.array([False, True, True, True])) == pytest.approx(0, abs=1e-9)
+    # Feet 20 mm further left = body leaning right: inside the triangle without the left-front foot by
+    # 20/sqrt(2) mm; leaning left instead puts the centre outside.
+    no_lf = np.array([False, True, True, True])
+    assert support_margin(sq + np.array([[0], [20]]), no_lf) == pytest.approx(20 / math.sqrt(2))
+    assert support_margin(sq - np.array([[0], [20]]), no_lf) == pytest.approx(-20 / math.sqrt(2))
+    assert support_margin(sq, np.array([True, True, False, False])) == -math.inf
+
+
+@pytest.mark.parametrize("name", GAIT_NAMES)
+def test_stream_follows_the_interpolation_rule(name):
+    g = gait(P, name)
+    s = gait_poses(P, name)
+    targets, _ = offsets_to_servos(P, g.feet)
+    tick = P.gait.tick_ms
+    n = [ticks(T, tick) for T in g.ms]
+    assert len(s) == 1 + sum(n)
+    assert s.duration_s == pytest.approx(g.duration_s) and s.t_ms[-1] == g.duration_ms
+    ends = np.cumsum(n)
+    assert np.array_equal(s.deg[ends], targets)  # the reached pose is the target exactly
+    prev, i = s.deg[0], 1
+    t0 = 0
+    for T, k_n, nxt in zip(g.ms, n, targets):
+        for k in range(1, k_n + 1):
+            assert s.t_ms[i] == pytest.approx(t0 + k * T / k_n)
+            assert s.deg[i] == pytest.approx(prev + (nxt - prev) * k / k_n, abs=1e-12)
+            i += 1
+        prev, t0 = nxt, t0 + T
+    # The paper's servo speed: each tick of a move advances every servo by the same (next - prev) / n.
+    steps = np.diff(s.deg, axis=0)
+    assert np.abs(steps).max() < 60.0
+
+
+def test_ticks_round_half_up():
+    assert [ticks(T, 20) for T in (500, 100, 10, 30, 29, 1)] == [25, 5, 1, 2, 1, 1]
+
+
+def test_plan_poses_concatenates_gait_calls():
+    plan = [{"primitive": "forward", "count": 2, "cell": [0, 0]}, {"primitive": "turn_left", "count": 1}]
+    s = plan_poses(P, plan)
+    assert isinstance(s, PoseStream)
+    assert s.duration_s == pytest.approx(2 * 4.9 + 2.7) == plan_duration_s(P, plan)
+    fwd, turn = gait_poses(P, "forward"), gait_poses(P, "turn_left")
+    assert len(s) == 1 + 2 * (len(fwd) - 1) + (len(turn) - 1)
+    assert np.array_equal(s.deg[1:len(fwd)], fwd.deg[1:])
+    assert np.array_equal(s.deg[len(fwd):2 * len(fwd) - 1], fwd.deg[1:])
+    assert np.array_equal(s.t_ms[len(fwd):2 * len(fwd) - 1], fwd.t_ms[1:] + 4900)
+    assert np.array_equal(s.deg[-len(turn) + 1:], turn.deg[1:])
+    assert s.t_ms[-1] == 12500 and (np.diff(s.t_ms) > 0).all()
+    assert s.counts.shape == s.deg.shape and s.counts.dtype.kind == "i"
+    assert s.step.tolist().count(-1) == 1 and set(s.step[1:].tolist()) == {0, 1}
+
+
+def test_plan_time_from_profile():
+    plan = [{"primitive": "forward", "count": P.forward_multiplier},
+            {"primitive": "turn_right", "count": P.turn_calls_per_90[1]}]
+    assert plan_duration_s(P, plan) == pytest.approx(9 * 4.9 + 9 * 2.7)
+    assert plan_poses(P, []).duration_s == 0.0
+
+
+@pytest.mark.parametrize("plan,words", [
+    ([{"primitive": "jump", "count": 1}], "unknown primitive 'jump'"),
+    ([{"primitive": "forward", "count": 0}], "count must be an integer >= 1"),
+    ([{"primitive": "forward", "count": "3"}], "count must be an integer >= 1"),
+    ([{"primitive": "forward", "count": True}], "count must be an integer >= 1"),
+    ([{"primitive": "forward"}], "must be a mapping with 'primitive' and 'count'"),
+    (["forward"], "must be a mapping"),
+])
+def test_bad_plans_refused(plan, words):
+    with pytest.raises(UserError, match=words):
+        plan_poses(P, plan)
