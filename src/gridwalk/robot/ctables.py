@@ -234,11 +234,12 @@ def _ik_cases(profile: RobotProfile) -> np.ndarray:
     reach = np.array([[60.0], [45.0], [70.0]])  # half-widths of the box sampled (x, y, z), mm
     for _ in range(160):
         cases.append(np.array([[(2 * u() - 1) for _ in range(4)] for _ in range(3)]) * reach)
+    # Rounded as written to the file, so the file's inputs are exactly the ones solved.
     uniq, seen = [], set()
     for c in cases:
-        key = np.round(c, 6).tobytes()
-        if key not in seen:
-            seen.add(key)
+        c = np.round(c, 6) + 0.0
+        if c.tobytes() not in seen:
+            seen.add(c.tobytes())
             uniq.append(c)
     return np.array(uniq)
 
