@@ -15,7 +15,7 @@ from gridwalk.errors import UserError
 def register(subparsers) -> argparse.ArgumentParser:
     robot = subparsers.add_parser("robot", help="the robot profile: summary, gait poses, firmware tables")
     sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export}")
-    robot.set_defaults(func=lambda args: _usage(robot))
+    robot.set_defaults(func=_usage)
 
     show = sub.add_parser("show", help="a readable summary of a robot profile")
     show.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
@@ -45,7 +45,7 @@ def _positive(text: str) -> int:
     return n
 
 
-def _usage(parser: argparse.ArgumentParser) -> int:
+def _usage(args) -> int:
     raise UserError("robot: choose a command: show, poses or export (see gridwalk robot --help)")
 
 
@@ -90,8 +90,9 @@ def cmd_show(args) -> int:
         ga = all_gaits(p)[name]
         m = nominal_motion(p, ga)
         st = gait_stability(p, name)
-        lines.append(f"  {name:<10} {ga.duration_s:5.2f} s  {len(ga.ms):2d} moves  dx {m.dx_mm:+7.2f} mm  "
-                     f"dy {m.dy_mm:+6.2f} mm  yaw {m.yaw_deg:+6.2f} deg  margin {st.tick_margin_mm:5.1f} mm")
+        dx, dy, yaw = (round(v, 2) + 0.0 for v in (m.dx_mm, m.dy_mm, m.yaw_deg))  # no "-0.00"
+        lines.append(f"  {name:<10} {ga.duration_s:5.2f} s  {len(ga.ms):2d} moves  dx {dx:+7.2f} mm  "
+                     f"dy {dy:+6.2f} mm  yaw {yaw:+6.2f} deg  margin {st.tick_margin_mm:5.1f} mm")
     lines += [
         f"calibration: turn calls per 90 deg left {p.turn_calls_per_90[0]}, right {p.turn_calls_per_90[1]}; "
         f"forward multiplier {p.forward_multiplier}; cell {p.cell_size_mm:g} mm",

@@ -144,4 +144,4 @@ def gait_stability(profile: RobotProfile, name: str, lift_tol_mm: float = 2.0) -
     lifted = feet[:, 2, :] > lift_tol_mm
     tick = min(support_margin(corner + f[:2], ~up) for f, up in zip(feet, lifted))
     planted_z = float(np.abs(np.where(lifted, 0.0, feet[:, 2, :])).max())
-    return Stability(key, tick, int(lifted.sum(axis=1).max()), planted_z)
+    return Stability(float(key), float(tick), int(lifted.sum(axis=1).max()), planted_z)
