@@ -44,7 +44,8 @@ _READER = r"""
 int main(void) {
     printf("%d %d %d %d %d %d\n", GW_GAIT_COUNT, GW_GAIT_STAND, GW_MOVE_COUNT, GW_TICK_MS,
            GW_PWM_COUNT_0DEG, GW_PWM_COUNT_180DEG);
-    printf("%d %.9g %.9g %.9g %.9g\n", GW_PCA9685_ADDR, (double)GW_PCA9685_FREQ_HZ, (double)GW_L0_MM,
+    printf("%d %lu %.9g %.9g %.9g %.9g\n", GW_PCA9685_ADDR, GW_PCA9685_OSC_HZ, (double)GW_PCA9685_FREQ_HZ,
+           (double)GW_L0_MM,
            (double)GW_HEIGHT0_MM, (double)GW_GAMMA0_RAD);
     for (int g = 0; g < GW_GAIT_COUNT; g++)
         printf("%s %u %u %lu\n", gw_prim_name(g), (unsigned)GW_READ_U16(&gw_gait_first[g]),
@@ -77,8 +78,8 @@ def test_header_compiles_and_holds_pythons_tables(exported, tmp_path):
     head = [int(x) for x in lines[0].split()]
     moves = sum(len(gait(P, n).ms) for n in GAIT_NAMES)
     assert head == [len(GAIT_NAMES), GAIT_NAMES.index("stand"), moves, P.gait.tick_ms, 150, 600]
-    addr, freq, l0, h0, g0 = lines[1].split()
-    assert int(addr) == 0x40 and float(freq) == 60.0
+    addr, osc, freq, l0, h0, g0 = lines[1].split()
+    assert int(addr) == 0x40 and int(osc) == 25_000_000 and float(freq) == 60.0
     assert float(l0) == pytest.approx(P.geometry.L0_mm, rel=1e-7)
     assert float(h0) == pytest.approx(P.geometry.height0_mm, rel=1e-7)
     assert float(g0) == pytest.approx(P.geometry.gamma0_rad, rel=1e-7)

@@ -88,6 +88,7 @@ BAD = [
     ("pwm.count_0deg", 5000, r"\[pwm\]\.count_0deg must be <= 4095"),
     ("pwm.frequency_hz", 5.0, r"\[pwm\]\.frequency_hz must be >= 24"),
     ("pwm.i2c_address", 0x80, r"\[pwm\]\.i2c_address must be <= 119"),
+    ("pwm.oscillator_hz", 25.0e6, r"\[pwm\]\.oscillator_hz must be an integer"),
     ("gait.tick_ms", 0, r"\[gait\]\.tick_ms must be >= 1"),
     ("gait.body_move_ms", 500.5, r"\[gait\]\.body_move_ms must be an integer"),
     ("gait.step_length_mm", 200.0, r"\[gait\]\.step_length_mm .* make gait 'forward' move \d+ .* unreachable"),

@@ -79,7 +79,8 @@ def cmd_show(args) -> int:
                      f"{s.sign[j]:+d}  {s.neutral_deg[j]:6.2f}  {s.trim_deg[j]:+6.2f}  "
                      f"{s.min_deg[j]:g}..{s.max_deg[j]:g}")
     lines += [
-        f"PCA9685 0x{w.i2c_address:02X} at {w.frequency_hz:g} Hz, 0 deg = {w.count_0deg} counts, "
+        f"PCA9685 0x{w.i2c_address:02X} at {w.frequency_hz:g} Hz (oscillator {w.oscillator_hz / 1e6:g} MHz), "
+        f"0 deg = {w.count_0deg} counts, "
         f"180 deg = {w.count_180deg} counts",
         f"gait: step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
         f"turn {gp.turn_angle_deg:g} deg; body moves {gp.body_move_ms} ms, foot sub-moves "

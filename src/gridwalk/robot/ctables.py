@@ -137,6 +137,7 @@ def header_text(profile: RobotProfile) -> str:
     out.append("/* PCA9685 (counts of 4096 per period). */")
     out.append(f"#define GW_PCA9685_ADDR 0x{pwm.i2c_address:02X}")
     out.append(f"#define GW_PCA9685_FREQ_HZ {_f(pwm.frequency_hz)}")
+    out.append(f"#define GW_PCA9685_OSC_HZ {pwm.oscillator_hz}UL")
     out.append(f"#define GW_PWM_COUNT_0DEG {pwm.count_0deg}")
     out.append(f"#define GW_PWM_COUNT_180DEG {pwm.count_180deg}")
     out.append(f"#define GW_TICK_MS {gp.tick_ms}")

@@ -76,6 +76,7 @@ class Pwm:
     frequency_hz: float
     count_0deg: int
     count_180deg: int
+    oscillator_hz: int = 25_000_000
 
 
 @dataclass(frozen=True)
@@ -263,6 +264,8 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         frequency_hz=p.number("frequency_hz", lo=24, hi=1526),
         count_0deg=p.integer("count_0deg", lo=0, hi=4095),
         count_180deg=p.integer("count_180deg", lo=0, hi=4095),
+        # The PCA9685's internal oscillator is nominally 25 MHz but varies by a few percent per chip.
+        oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000, default=25_000_000),
     )
     p.done()
     if pwm.count_180deg <= pwm.count_0deg:
