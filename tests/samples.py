@@ -2,7 +2,6 @@
 
 import random
 
-from gridwalk.grid import Grid
 
 PAPER = ("SFFF", "FHFH", "FFFH", "HFFG")
 PAPER_ROUTE = ["Down", "Down", "Right", "Down", "Right", "Right"]

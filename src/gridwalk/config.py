@@ -6,12 +6,12 @@ Values in a config file are checked like flags; relative paths in a file are rel
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 from gridwalk.errors import UserError
-from gridwalk.learn.qlearning import INITS, TIES
+from gridwalk.files import read_toml
+from gridwalk.learn.qlearning import INITS, TIES, QLearningConfig
 from gridwalk.motion import CLOCKWISE, MODES
 
 EPISODE_KINDS = ("block", "try")
@@ -26,14 +26,14 @@ class RunConfig:
     # learner: the paper's defaults
     episodes: int | str = AUTO  # "auto": start at 500 and grow until the route is shortest and safe
     max_episodes: int = 128_000  # cap of "auto"
-    alpha: float = 0.1
-    gamma: float = 0.99
-    max_steps: int = 1000
-    eps_min: float = 0.01
-    eps_max: float = 1.0
-    eps_decay: float = 0.01
-    ties: str = "first"
-    init: str = "zero"
+    alpha: float = QLearningConfig.alpha
+    gamma: float = QLearningConfig.gamma
+    max_steps: int = QLearningConfig.max_steps
+    eps_min: float = QLearningConfig.eps_min
+    eps_max: float = QLearningConfig.eps_max
+    eps_decay: float = QLearningConfig.eps_decay
+    ties: str = QLearningConfig.ties
+    init: str = QLearningConfig.init
     episode: str = "block"  # "block": the authors' 1000-step blocks with restarts; "try": one try per episode
     time_limit: int | str = AUTO  # steps of one try in a block; auto = max(100, 4 x shortest route)
     slippery: bool = False
@@ -128,18 +128,7 @@ FIELD_NAMES = tuple(f.name for f in fields(RunConfig))
 def load_toml(path: str) -> dict:
     """A config file -> {field: value}, relative paths made relative to the file's folder."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_bytes().decode("utf-8"))
-    except IsADirectoryError:
-        raise UserError(f"config {path}: is a directory, not a TOML file") from None
-    except FileNotFoundError:
-        raise UserError(f"config {path}: no such file") from None
-    except OSError as e:
-        raise UserError(f"config {path}: cannot read it ({e.strerror or e})") from None
-    except UnicodeDecodeError:
-        raise UserError(f"config {path}: not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as e:
-        raise UserError(f"config {path}: not valid TOML ({e})") from None
+    data = read_toml(p, f"config {path}")
     unknown = sorted(set(data) - set(FIELD_NAMES))
     if unknown:
         raise UserError(f"config {path}: unknown key {unknown[0]!r} (known: {', '.join(FIELD_NAMES)})")

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from gridwalk.errors import UserError
+from gridwalk.files import read_text
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 ACTIONS: tuple[str, ...] = ("Left", "Down", "Right", "Up")
@@ -165,20 +166,7 @@ def read_map(spec: str) -> tuple[str, ...]:
     """A built-in map name (`4x4`, `8x8`) or a path to a map file -> rows."""
     if spec in BUILTIN_MAPS and not Path(spec).exists():
         return BUILTIN_MAPS[spec]
-    path = Path(spec)
-    try:
-        data = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError(f"map {spec}: is a directory, not a map file") from None
-    except FileNotFoundError:
-        raise UserError(f"map {spec}: no such file (or use a built-in map: 4x4, 8x8)") from None
-    except OSError as e:
-        raise UserError(f"map {spec}: cannot read it ({e.strerror or e})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
-        raise UserError(f"map {spec}: line {line} is not valid UTF-8 text (byte 0x{data[e.start]:02x})") from None
+    text = read_text(spec, f"map {spec}", missing_hint=" (or use a built-in map: 4x4, 8x8)")
     return parse_map(text, source=f"map {spec}")
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from gridwalk import firmware as fwmod
-from gridwalk.primitives import CODE, PRIMITIVES
+from gridwalk.primitives import PRIMITIVES
 
 FIXTURES = Path(__file__).parent / "fixtures"
 FW = fwmod.firmware_dir()

@@ -2,13 +2,10 @@
 the poses equal Python's expansion of the same plan, moves last their time step, the log, the PCA9685
 set-up, the start signal, bus failures, millis() wrap-around and determinism."""
 import json
-import math
-import subprocess
 from pathlib import Path
 
-import pytest
 
-from conftest import FIXTURES, header_for, make_run, paper_header, plan_from_header
+from conftest import make_run, paper_header
 
 from gridwalk import firmware as fwmod
 
