@@ -70,7 +70,7 @@ check-toolchain:
 # --- generated robot tables (only when PROFILE_DIR was not given) ---
 $(BUILD)/profile/gw_profile.h:
 	@mkdir -p $(dir $@)
-	$(PYTHON) tools/profile_header.py $(if $(PROFILE),$(abspath $(PROFILE))) $(abspath $(BUILD)/profile)
+	$(PYTHON) -m gridwalk robot export $(if $(PROFILE),$(abspath $(PROFILE))) --out $(abspath $(BUILD)/profile) >/dev/null
 
 profile: $(PROFILE_DIR)/gw_profile.h
 

@@ -17,7 +17,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,19 +79,11 @@ def run_profile(run: Path) -> Path:
 
 
 def export_profile_header(profile: Path, out: Path) -> None:
-    """gw_profile.h for `profile` into `out` (via firmware/tools/profile_header.py)."""
-    tools = firmware_dir() / "tools"
-    sys.path.insert(0, str(tools))
-    try:
-        import profile_header
-    finally:
-        sys.path.remove(str(tools))
-    out.mkdir(parents=True, exist_ok=True)
-    import contextlib
-    import io
+    """gw_profile.h (and golden/) for `profile` into `out`: the robot's tables, generated, never typed."""
+    from gridwalk.robot import load_profile
+    from gridwalk.robot.ctables import export
 
-    with contextlib.redirect_stdout(io.StringIO()):
-        profile_header.export(str(profile), str(out))
+    export(load_profile(profile), out)
     if not (out / "gw_profile.h").is_file():
         raise UserError(f"robot export wrote no gw_profile.h into {out}")
 

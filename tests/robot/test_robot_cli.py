@@ -40,9 +40,9 @@ def test_export(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv,words", [
     (["robot", "poses", "moonwalk"], "unknown gait 'moonwalk'"),
-    (["robot", "show", "/nonexistent/robot.toml"], "cannot read"),
+    (["robot", "show", "/nonexistent/robot.toml"], "no such file"),
     (["robot", "show", "."], "is a directory"),
-    (["robot", "poses", "forward", "--profile", "BAD"], "cannot read"),
+    (["robot", "poses", "forward", "--profile", "BAD"], "no such file"),
 ])
 def test_bad_input_is_one_error_line(capsys, argv, words):
     assert main(argv) == 2

@@ -116,16 +116,16 @@ def test_bad_profile_names_the_field(tmp_path, field, value, pattern):
 
 
 def test_unreadable_profiles(tmp_path):
-    with pytest.raises(UserError, match="cannot read"):
+    with pytest.raises(UserError, match="no such file"):
         load_profile(tmp_path / "missing.toml")
     with pytest.raises(UserError, match="is a directory"):
         load_profile(tmp_path)
     bad = tmp_path / "bad.toml"
     bad.write_bytes(b"name = \xff\n")
-    with pytest.raises(UserError, match="not UTF-8"):
+    with pytest.raises(UserError, match="not valid UTF-8"):
         load_profile(bad)
     bad.write_text("name = [\n")
-    with pytest.raises(UserError, match="invalid TOML"):
+    with pytest.raises(UserError, match="not valid TOML"):
         load_profile(bad)
 
 

@@ -77,7 +77,6 @@ def header_text(profile: RobotProfile) -> str:
     g, s, pwm, gp = profile.geometry, profile.servos, profile.pwm, profile.gait
     table = all_gaits(profile)
     names = list(GAIT_NAMES)
-    feet = np.concatenate([table[n].feet for n in names])
     ms = np.concatenate([table[n].ms for n in names])
     first = np.cumsum([0] + [len(table[n].ms) for n in names])[:-1]
     out = [_DOC.format(name=profile.name)]

@@ -28,7 +28,7 @@ import numpy as np
 
 from gridwalk.errors import UserError
 from gridwalk.primitives import PRIMITIVES
-from gridwalk.robot.kinematics import REASONS, UnreachableError, neutral_feet, solve
+from gridwalk.robot.kinematics import REASONS, neutral_feet, solve
 from gridwalk.robot.profile import LEG_NAMES, RobotProfile
 
 GAIT_NAMES: tuple[str, ...] = PRIMITIVES + ("stand",)

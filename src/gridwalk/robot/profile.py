@@ -7,12 +7,12 @@ Every number the kinematics, gaits, firmware tables and twin use comes from here
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from gridwalk.errors import UserError
+from gridwalk.files import read_toml
 
 N_LEGS = 4
 N_JOINTS = 12
@@ -303,18 +303,5 @@ def load_profile(path: str | Path | None = None) -> RobotProfile:
     """Read and validate a robot profile TOML (DEFAULT_PROFILE when path is None)."""
     path = Path(DEFAULT_PROFILE if path is None else path)
     where = str(path)
-    try:
-        raw = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError(f"robot profile {where}: is a directory, not a TOML file") from None
-    except OSError as e:
-        raise UserError(f"robot profile {where}: cannot read ({e.strerror or e})") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise UserError(f"robot profile {where}: is not UTF-8 text") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise UserError(f"robot profile {where}: invalid TOML ({e})") from None
+    data = read_toml(path, f"robot profile {where}")
     return parse_profile(data, where)
