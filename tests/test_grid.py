@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gridwalk.errors import UserError
-from gridwalk.grid import BUILTIN_MAPS, Grid, make_grid, parse_map, read_map
+from gridwalk.grid import BUILTIN_MAPS, Grid, _bfs, make_grid, parse_map, read_map
 
 from samples import PAPER
 
@@ -29,6 +29,8 @@ def test_accepted_variants(text):
     ("SFFF\nFFFg\n", "line 2, column 4: unknown cell 'g'"),
     ("SFF \nFFFG\n", "line 1, column 4: unknown cell ' '"),
     ("SFFF\nFFG\n", "line 2 has 3 cells, line 1 has 4"),
+    ("SFF\rFFG\n", "line 1, column 4: unknown cell '\\r'"),
+    ("SFF\nFFG\n  \n", "line 3, column 1: unknown cell ' '"),
     ("FFFF\nFFFG\n", "exactly one S (start), found 0"),
     ("SFFS\nFFFG\n", "exactly one S (start), found 2 at line 1 column 1, line 1 column 4"),
     ("SFFF\nFFFF\n", "exactly one G (goal), found 0"),
@@ -72,10 +74,24 @@ def test_unreachable_goal_is_refused_before_training():
 
 
 def test_bfs_distances(paper_grid):
-    d = paper_grid.bfs_distances()
+    d = paper_grid.bfs_distances
     assert d[paper_grid.start] == 6
     assert d[paper_grid.goal] == 0
     assert d[1, 1] == -1  # a hole
+
+
+def test_bfs_compiled_equals_plain(tmp_path):
+    import random
+
+    from samples import random_rows
+
+    rng = random.Random(8)
+    for _ in range(5):
+        g = Grid(random_rows(rng, 80, 70, 0.3))  # > 4096 cells: the compiled BFS
+        dist = np.full(g.n_states, -1, dtype=np.int64)
+        blocked = np.array([ch == "H" for ch in "".join(g.rows)])
+        _bfs(g.step, blocked, g.state(g.goal), dist, np.empty(g.n_states, dtype=np.int64))
+        assert np.array_equal(dist.reshape(g.shape), g.bfs_distances)
 
 
 def test_1024_square_map_parses_and_plans_quickly():
@@ -86,7 +102,7 @@ def test_1024_square_map_parses_and_plans_quickly():
     g = make_grid(rows)
     assert g.shortest_length() == 2046
     assert g.next_state.shape == (1024 * 1024, 4, 1)
-    assert time.perf_counter() - t0 < 30
+    assert time.perf_counter() - t0 < 10
 
 
 def test_transition_table_rules(paper_grid):

@@ -7,7 +7,7 @@ import pytest
 from gridwalk.grid import BUILTIN_MAPS, Grid
 from gridwalk.learn.budget import ladder, learn
 from gridwalk.learn.exact import value_iteration
-from gridwalk.learn.qlearning import QLearningConfig, epsilon_schedule, train, train_reference
+from gridwalk.learn.qlearning import QLearningConfig, epsilon_schedule, initial_q, train, train_reference
 from gridwalk.route import greedy_route
 
 from samples import PAPER_ROUTE, random_rows
@@ -24,6 +24,7 @@ def test_epsilon_schedule_is_the_papers():
 @pytest.mark.parametrize("kw", [
     {}, {"ties": "random"}, {"init": "optimistic"}, {"restart_in_episode": False, "ties": "random"},
     {"restart_in_episode": False, "max_steps": 50, "ties": "random", "init": "optimistic"},
+    {"init": "heuristic", "time_limit": 30},
 ])
 @pytest.mark.parametrize("slippery", [False, True])
 def test_compiled_kernel_equals_reference_bit_for_bit(kw, slippery):
@@ -82,12 +83,28 @@ def test_value_iteration_route_has_bfs_length():
 
 def test_ladder():
     base = QLearningConfig()
-    assert list(ladder(base, 128_000)) == [(500, "zero"), (500, "optimistic"), (2000, "optimistic"),
-                                           (8000, "optimistic"), (32000, "optimistic"),
-                                           (128000, "optimistic"), ]
+    assert list(ladder(base, 128_000)) == [(500, "zero"), (500, "heuristic"), (2000, "heuristic"),
+                                           (8000, "heuristic"), (32000, "heuristic"), (128000, "heuristic")]
     assert list(ladder(dataclasses.replace(base, init="optimistic"), 3000)) == [
-        (500, "optimistic"), (2000, "optimistic"), (3000, "optimistic")]
-    assert list(ladder(base, 100)) == [(100, "zero"), (100, "optimistic")]
+        (500, "optimistic"), (500, "heuristic"), (2000, "heuristic"), (3000, "heuristic")]
+    assert list(ladder(dataclasses.replace(base, init="heuristic"), 3000)) == [
+        (500, "heuristic"), (2000, "heuristic"), (3000, "heuristic")]
+    assert list(ladder(base, 100)) == [(100, "zero"), (100, "heuristic")]
+
+
+def test_heuristic_start_is_an_upper_bound_of_the_optimum():
+    rng = random.Random(4)
+    for _ in range(30):
+        g = Grid(random_rows(rng, rng.randint(2, 12), rng.randint(2, 12), 0.25))
+        if g.shortest_length() is None:
+            continue
+        q0 = initial_q(g, QLearningConfig(init="heuristic"))
+        q_star = value_iteration(g)
+        assert np.all(q0 >= q_star - 1e-12)
+        assert np.all(q0[g.terminal] == 0)
+    # On an open map it is the optimum itself.
+    g = Grid(("SFFF", "FFFF", "FFFG"))
+    assert np.allclose(initial_q(g, QLearningConfig(init="heuristic")), value_iteration(g))
 
 
 def test_fixed_budget_is_one_attempt(paper_grid):

@@ -90,8 +90,7 @@ def cmd_run(args) -> int:
     else:
         with console.status("learning ..."):
             res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
-    pipeline.write(res, out)
-    plan = pipeline.plan_json(res)
+    plan = pipeline.write(res, out)
     est = plan["estimated_robot_seconds_by_mode"]
     _say(f"route ({plan['route_length']} moves, shortest {plan['shortest_length']}): {' '.join(plan['actions'])}")
     _say(f"coords: {' '.join(f'({x},{y})' for x, y in plan['coords'])}")
@@ -144,8 +143,7 @@ def cmd_batch(args) -> int:
             grid_rows = read_map(m)
             n_rows, n_cols = len(grid_rows), len(grid_rows[0])
             res = pipeline.compute(resolve(args.config, {**_overrides(args), "map": m, "out": None}))
-            pipeline.write(res, str(out / name))
-            plan = pipeline.plan_json(res)
+            plan = pipeline.write(res, str(out / name))
             rows.append([m, n_rows, n_cols, "ok", plan["route_length"], plan["shortest_length"],
                          plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
         except UserError as e:

@@ -8,12 +8,13 @@ are absorbing. Slippery moves go to the intended and the two perpendicular direc
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from gridwalk._jit import compiled
 from gridwalk.errors import UserError
 from gridwalk.files import read_text
 
@@ -22,6 +23,7 @@ ACTIONS: tuple[str, ...] = ("Left", "Down", "Right", "Up")
 # (d_row, d_col) per action, row 0 being the first map line.
 MOVES: tuple[tuple[int, int], ...] = ((0, -1), (1, 0), (0, 1), (-1, 0))
 CELL_TYPES = "SFHG"
+_LETTERS = frozenset(CELL_TYPES)
 MAX_SIDE = 4096  # far above the 1024 x 1024 the tool promises; a guard against absurd inputs
 
 # Gymnasium's built-in maps, so `--map 4x4` and `--map 8x8` work like `map_name=`.
@@ -47,16 +49,16 @@ class Grid:
     rows: tuple[str, ...]
     slippery: bool = False
     # Derived tables, filled in __post_init__.
+    step: np.ndarray = field(init=False, repr=False, compare=False)  # (S, A) int32: the cell each move aims at
     next_state: np.ndarray = field(init=False, repr=False, compare=False)  # (S, A, K) int32
     terminal: np.ndarray = field(init=False, repr=False, compare=False)  # (S,) bool: H or G
     reward: np.ndarray = field(init=False, repr=False, compare=False)  # (S,) float64: 1 at G
 
     def __post_init__(self) -> None:
         n_rows, n_cols = self.shape
-        letters = np.array([list(r) for r in self.rows])
-        flat = letters.ravel()
-        terminal = (flat == "H") | (flat == "G")
-        reward = (flat == "G").astype(np.float64)
+        flat = np.frombuffer("".join(self.rows).encode("ascii"), dtype=np.uint8)
+        terminal = (flat == ord("H")) | (flat == ord("G"))
+        reward = (flat == ord("G")).astype(np.float64)
         r, c = np.divmod(np.arange(n_rows * n_cols), n_cols)
         # One move per direction, clamped at the border (Gymnasium's `inc`).
         step = np.empty((n_rows * n_cols, 4), dtype=np.int32)
@@ -69,6 +71,7 @@ class Grid:
             nxt = step[:, :, None]
         nxt = nxt.copy()
         nxt[terminal] = np.arange(n_rows * n_cols)[terminal, None, None]  # absorbing
+        object.__setattr__(self, "step", step)
         object.__setattr__(self, "next_state", np.ascontiguousarray(nxt, dtype=np.int32))
         object.__setattr__(self, "terminal", terminal)
         object.__setattr__(self, "reward", reward)
@@ -88,11 +91,11 @@ class Grid:
                 return (i, j)
         raise ValueError(letter)
 
-    @property
+    @cached_property
     def start(self) -> tuple[int, int]:
         return self.find("S")
 
-    @property
+    @cached_property
     def goal(self) -> tuple[int, int]:
         return self.find("G")
 
@@ -105,33 +108,43 @@ class Grid:
     def letter(self, cell: tuple[int, int]) -> str:
         return self.rows[cell[0]][cell[1]]
 
+    @cached_property
     def bfs_distances(self) -> np.ndarray:
-        """Moves from every cell to the goal without entering a hole (-1 = cannot reach)."""
-        n_rows, n_cols = self.shape
-        dist = np.full((n_rows, n_cols), -1, dtype=np.int64)
-        g = self.goal
-        dist[g] = 0
-        queue = deque([g])
-        while queue:
-            r, c = queue.popleft()
-            for dr, dc in MOVES:
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < n_rows and 0 <= cc < n_cols and dist[rr, cc] < 0 and self.rows[rr][cc] != "H":
-                    dist[rr, cc] = dist[r, c] + 1
-                    queue.append((rr, cc))
-        return dist
+        """Moves from every cell to the goal without entering a hole, (rows, cols); -1 = cannot reach."""
+        dist = np.full(self.n_states, -1, dtype=np.int64)
+        blocked = np.frombuffer("".join(self.rows).encode("ascii"), dtype=np.uint8) == ord("H")
+        bfs = compiled(_bfs) if self.n_states > 4096 else _bfs  # small maps need no compiler
+        bfs(self.step, blocked, self.state(self.goal), dist, np.empty(self.n_states, dtype=np.int64))
+        dist.setflags(write=False)
+        return dist.reshape(self.shape)
 
     def shortest_length(self) -> int | None:
-        d = int(self.bfs_distances()[self.start])
+        d = int(self.bfs_distances[self.start])
         return None if d < 0 else d
+
+
+def _bfs(step, blocked, goal, dist, queue):
+    """Breadth-first from the goal over 4-neighbours (moves are reversible on a grid)."""
+    dist[goal] = 0
+    queue[0] = goal
+    head, tail = 0, 1
+    while head < tail:
+        s = queue[head]
+        head += 1
+        for a in range(4):
+            n = step[s, a]
+            if dist[n] < 0 and not blocked[n]:
+                dist[n] = dist[s] + 1
+                queue[tail] = n
+                tail += 1
 
 
 def parse_map(text: str, source: str = "map") -> tuple[str, ...]:
     """Map text -> rows. Accepts CRLF, a UTF-8 BOM and trailing blank lines; rejects the rest precisely."""
     if text.startswith("\ufeff"):
         text = text[1:]
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    while lines and lines[-1].strip() == "":
+    lines = text.replace("\r\n", "\n").split("\n")  # a lone CR is not a line end: it is refused below
+    while lines and lines[-1] == "":
         lines.pop()
     if not lines:
         raise UserError(f"{source}: the map is empty (want rows of S, F, H, G)")
@@ -139,11 +152,9 @@ def parse_map(text: str, source: str = "map") -> tuple[str, ...]:
     for i, line in enumerate(lines):
         if line == "":
             raise UserError(f"{source}: line {i + 1} is empty (blank lines are allowed only at the end)")
-        for j, ch in enumerate(line):
-            if ch not in CELL_TYPES:
-                raise UserError(
-                    f"{source}: line {i + 1}, column {j + 1}: unknown cell {ch!r} (want S, F, H or G)"
-                )
+        if not _LETTERS.issuperset(line):
+            j, ch = next((j, ch) for j, ch in enumerate(line) if ch not in _LETTERS)
+            raise UserError(f"{source}: line {i + 1}, column {j + 1}: unknown cell {ch!r} (want S, F, H or G)")
         if len(line) != width:
             raise UserError(
                 f"{source}: line {i + 1} has {len(line)} cells, line 1 has {width} (the map must be a rectangle)"
@@ -153,6 +164,8 @@ def parse_map(text: str, source: str = "map") -> tuple[str, ...]:
     if len(lines) * width < 2:
         raise UserError(f"{source}: a map needs at least 2 cells (one S and one G)")
     for letter, what in (("S", "start"), ("G", "goal")):
+        if sum(row.count(letter) for row in lines) == 1:
+            continue
         where = [(i + 1, j + 1) for i, row in enumerate(lines) for j, ch in enumerate(row) if ch == letter]
         if len(where) != 1:
             at = ", ".join(f"line {r} column {c}" for r, c in where[:4])

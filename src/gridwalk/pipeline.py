@@ -154,7 +154,8 @@ def _csv(header, rows) -> str:
     return buf.getvalue()
 
 
-def write(res: RunResult, out: str) -> Path:
+def write(res: RunResult, out: str) -> dict:
+    """The run folder, atomically; returns plan.json's content."""
     import tomli_w
 
     grid, learned = res.grid, res.learned
@@ -163,10 +164,12 @@ def write(res: RunResult, out: str) -> Path:
     with atomic_dir(out) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
         np.save(tmp / "q_table.npy", learned.q)
-        q_rows = [[s, *grid.cell(s), *(repr(float(v)) for v in learned.q[s])] for s in range(grid.n_states)]
+        # Python floats print their shortest exact form, so the CSVs read back bit for bit.
+        n_cols = grid.shape[1]
+        q_rows = ([s, s // n_cols, s % n_cols, *v] for s, v in enumerate(learned.q.tolist()))
         (tmp / "q_table.csv").write_text(_csv(["state", "row", "col", *ACTIONS], q_rows), encoding="utf-8")
-        t_rows = ([e, repr(float(h.ret[e])), int(h.steps[e]), repr(float(h.epsilon[e])), int(h.success[e])]
-                  for e in range(len(h.ret)))
+        t_rows = zip(range(len(h.ret)), h.ret.tolist(), h.steps.tolist(), h.epsilon.tolist(),
+                     h.success.astype(int).tolist())
         (tmp / "training.csv").write_text(_csv(["episode", "return", "steps", "epsilon", "success"], t_rows),
                                           encoding="utf-8")
         (tmp / "dataArray.h").write_text(
@@ -180,4 +183,4 @@ def write(res: RunResult, out: str) -> Path:
         resolved.update(map="map.txt", profile="robot.toml")
         text = "# gridwalk run config, fully resolved: `gridwalk run THIS_FILE --out DIR` reproduces the run.\n"
         (tmp / "config.toml").write_text(text + tomli_w.dumps(resolved), encoding="utf-8")
-    return Path(out)
+    return plan

@@ -1,9 +1,10 @@
 """`--episodes auto`: never hand the robot an unsafe route.
 
 The first attempt is the configured learner with the paper's 500 episodes. While the greedy route is not a
-shortest safe route, the next attempt switches a zero start to the optimistic one (Q = 1: zero-initialised
-epsilon-greedy is a random walk until its first reward, hopeless beyond small maps; docs/learning.md) and then
-multiplies the budget by 4, up to the cap. Each attempt starts from scratch with the same seed, so the result
+shortest safe route, the next attempt switches to the heuristic start (Q = gamma ** Manhattan distance, an
+optimistic bound: zero-initialised epsilon-greedy is a random walk until its first reward, hopeless beyond
+small maps, and a flat optimism of 1 must be unlearned cell by cell; docs/learning.md) and then multiplies the
+budget by 4, up to the cap. Each attempt starts from scratch with the same seed, so the result
 is a pure function of the config. A fixed `--episodes N` is one attempt.
 """
 
@@ -45,7 +46,7 @@ class Learned:
 def ladder(base: QLearningConfig, cap: int):
     """The (episodes, init) of each attempt of `auto`."""
     yield FIRST_BUDGET if cap >= FIRST_BUDGET else cap, base.init
-    init = "optimistic"
+    init = "heuristic"
     budget = min(FIRST_BUDGET, cap)
     if base.init != init:
         yield budget, init

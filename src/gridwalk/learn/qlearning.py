@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gridwalk.grid import Grid
+from gridwalk._jit import compiled
+from gridwalk.grid import MOVES, Grid
 
 TIES = ("first", "random")
-INITS = ("zero", "optimistic")
+INITS = ("zero", "optimistic", "heuristic")
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,9 @@ class QLearningConfig:
     eps_max: float = 1.0
     eps_decay: float = 0.01
     ties: str = "first"  # greedy ties: lowest action index (the paper's np.argmax) or uniformly random
-    init: str = "zero"  # Q at the start: 0 (the paper) or 1, the largest return (optimistic exploration)
+    # Q at the start: 0 (the paper); "optimistic" 1, the largest return; "heuristic" gamma ** (Manhattan
+    # distance to the goal after the move), an upper bound of the true value that ignores holes (see initial_q)
+    init: str = "zero"
     restart_in_episode: bool = True
     time_limit: int = 100
     seed: int = 0
@@ -58,7 +61,20 @@ def epsilon_schedule(cfg: QLearningConfig, first: int = 0, count: int | None = N
 
 
 def initial_q(grid: Grid, cfg: QLearningConfig) -> np.ndarray:
-    q = np.full((grid.n_states, 4), 1.0 if cfg.init == "optimistic" else 0.0)
+    """Q before learning. The true value of a move is gamma ** (moves from its cell to the goal), and the
+    Manhattan distance never exceeds that number, so the heuristic start is optimistic everywhere (greedy
+    exploration still corrects it) but already points at the goal: on a large map the agent need not first
+    unlearn an optimism of 1 in every cell (Wiewiora 2003: the same as potential-based shaping)."""
+    if cfg.init == "heuristic":
+        n_rows, n_cols = grid.shape
+        r, c = np.divmod(np.arange(grid.n_states), n_cols)
+        gr, gc = grid.goal
+        q = np.empty((grid.n_states, 4))
+        for a, (dr, dc) in enumerate(MOVES):
+            dist = np.abs(np.clip(r + dr, 0, n_rows - 1) - gr) + np.abs(np.clip(c + dc, 0, n_cols - 1) - gc)
+            q[:, a] = cfg.gamma ** dist
+    else:
+        q = np.full((grid.n_states, 4), 1.0 if cfg.init == "optimistic" else 0.0)
     q[grid.terminal] = 0.0  # nothing follows a hole or the goal
     return q
 
@@ -142,34 +158,6 @@ def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps,
         success[e] = won
 
 
-_compiled = None
-
-
-def _kernel():
-    global _compiled
-    if _compiled is None:
-        import numba  # 0.25 s to import: only when training
-
-        jit = numba.njit(cache=True, nogil=True)
-        # Compile the helpers first and let the loop call the compiled versions.
-        uni = jit(_uniform)
-        greedy = jit(_rebind(_greedy, {"_uniform": uni}))
-        _compiled = jit(_rebind(_train, {"_uniform": uni, "_greedy": greedy}))
-    return _compiled
-
-
-def _rebind(fn, names):
-    """A copy of fn whose global names `names` point at compiled helpers (the source stays written once)."""
-    import types
-
-    g = dict(fn.__globals__)
-    g.update(names)
-    new = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
-    new.__module__ = fn.__module__
-    new.__qualname__ = fn.__qualname__
-    return new
-
-
 def _run(loop, grid: Grid, cfg: QLearningConfig, q: np.ndarray | None = None):
     q = initial_q(grid, cfg) if q is None else q
     eps = epsilon_schedule(cfg)
@@ -187,7 +175,7 @@ def _run(loop, grid: Grid, cfg: QLearningConfig, q: np.ndarray | None = None):
 
 def train(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
     """Q-learning on grid with cfg: the compiled kernel (10-25 M steps/s)."""
-    return _run(_kernel(), grid, cfg)
+    return _run(compiled(_train, (_uniform, _greedy)), grid, cfg)
 
 
 def train_reference(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
