@@ -33,7 +33,7 @@ RUN_FLAGS = (
     ("--eps-max", "eps_max", "epsilon at episode 0 (default 1.0)"),
     ("--eps-decay", "eps_decay", "epsilon decay rate per episode (default 0.01)"),
     ("--ties", "ties", "greedy ties while training: first (lowest index) or random (default first)"),
-    ("--init", "init", "initial Q: zero (the paper) or optimistic (default zero)"),
+    ("--init", "init", "initial Q: zero (the paper), optimistic or heuristic (default zero)"),
     ("--episode", "episode", "block (1000 steps with restarts, the authors') or try (default block)"),
     ("--time-limit", "time_limit", "steps of one try inside a block, or auto (default auto)"),
     ("--slippery", "slippery", "slippery moves as Gymnasium's is_slippery: true/false (default false)"),
