@@ -34,6 +34,7 @@ test: apt venv
 
 bench: venv
 	$(BIN)/python bench/bench_run.py
+	$(BIN)/python bench/bench_maps.py
 
 clean:
 	rm -rf runs build firmware/build .pytest_cache .hypothesis

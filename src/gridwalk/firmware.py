@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gridwalk.errors import UserError
+from gridwalk.runs import atomic_dir
 
 MCU = "atmega328p"
 FLASH_USABLE = 32256  # UNO: 32 KB minus the 512 B optiboot bootloader
@@ -122,27 +123,28 @@ def elf_sizes(elf: Path) -> Sizes:
 def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Sizes:
     run = _run_dir(run_path)
     fw = firmware_dir()
-    out = (run / "firmware").resolve()
-    sketch = out / SKETCH
-    if sketch.exists():
-        shutil.rmtree(sketch)
-    sketch.mkdir(parents=True)
-    for f in sorted((fw / SKETCH).iterdir()):
-        if f.suffix in (".ino", ".h", ".cpp"):
-            shutil.copy2(f, sketch / f.name)
-    shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
-    export_profile_header(run_profile(run), sketch)
-    (out / "build").mkdir(parents=True, exist_ok=True)
-    _make([f"SKDIR={sketch}", f"BUILD={out / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
-           f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
-    for ext in ("elf", "hex"):
-        shutil.copy2(out / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
-    sizes = elf_sizes(out / f"{SKETCH}.elf")
-    (out / "size.json").write_text(json.dumps(
-        {"flash_bytes": sizes.flash, "sram_static_bytes": sizes.sram, "flash_usable": FLASH_USABLE,
-         "sram": SRAM, "start_delay_ms": int(start_delay_ms)}, indent=2) + "\n")
+    final = (run / "firmware").resolve()
+    # Built in a temporary folder that replaces RUN_DIR/firmware only when complete (an old simulation of
+    # an older build goes with it): a failed build leaves the previous one as it was.
+    with atomic_dir(final) as out:
+        sketch = out / SKETCH
+        sketch.mkdir(parents=True)
+        for f in sorted((fw / SKETCH).iterdir()):
+            if f.suffix in (".ino", ".h", ".cpp"):
+                shutil.copy2(f, sketch / f.name)
+        shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
+        export_profile_header(run_profile(run), sketch)
+        (out / "build").mkdir(parents=True, exist_ok=True)
+        _make([f"SKDIR={sketch}", f"BUILD={out / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
+               f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
+        for ext in ("elf", "hex"):
+            shutil.copy2(out / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
+        sizes = elf_sizes(out / f"{SKETCH}.elf")
+        (out / "size.json").write_text(json.dumps(
+            {"flash_bytes": sizes.flash, "sram_static_bytes": sizes.sram, "flash_usable": FLASH_USABLE,
+             "sram": SRAM, "start_delay_ms": int(start_delay_ms)}, indent=2) + "\n")
     if not quiet:
-        print(f"built {out / (SKETCH + '.hex')}: {sizes.text()}")
+        print(f"built {final / (SKETCH + '.hex')}: {sizes.text()}")
     return sizes
 
 
