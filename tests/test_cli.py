@@ -43,6 +43,11 @@ def test_run_writes_every_output(work, capsys):
     assert plan["reached_goal"] is True and plan["episodes_used"] == 500
     assert sum(s["count"] for s in plan["motion"]) == 83
     assert plan["estimated_robot_seconds"] < plan["estimated_robot_seconds_by_mode"]["paper"]
+    # The estimate is the robot's own pose stream of this very plan, read from the run's profile copy.
+    from gridwalk.robot import load_profile, plan_poses
+
+    stream = plan_poses(load_profile(work / "out" / "robot.toml"), plan["motion"])
+    assert plan["estimated_robot_seconds"] == pytest.approx(stream.duration_s) == pytest.approx(342.9)
     q = np.load(work / "out" / "q_table.npy")
     assert q.shape == (16, 4)
     rows = list(csv.reader((work / "out" / "q_table.csv").open()))
