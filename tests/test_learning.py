@@ -110,3 +110,22 @@ def test_heuristic_start_is_an_upper_bound_of_the_optimum():
 def test_fixed_budget_is_one_attempt(paper_grid):
     out = learn(paper_grid, QLearningConfig(), 3, 128_000)
     assert len(out.attempts) == 1 and out.attempts[0].episodes == 3
+
+
+def test_episode_lengths_auto_and_explicit():
+    from gridwalk.config import RunConfig, validate
+    from gridwalk.pipeline import learner_config
+
+    paper = Grid(BUILTIN_MAPS["4x4"])
+    long = Grid(("S" + "F" * 299 + "G",))
+    cfg = validate(RunConfig(map="4x4"))
+    lc = learner_config(cfg, paper)
+    assert (lc.max_steps, lc.time_limit, lc.restart_in_episode) == (1000, 100, True)  # the paper's
+    lc = learner_config(cfg, long)
+    assert (lc.max_steps, lc.time_limit) == (1200, 1200)  # one try must be able to reach the goal
+    lc = learner_config(validate(RunConfig(map="4x4", max_steps=50)), paper)
+    assert (lc.max_steps, lc.time_limit) == (50, 50)  # explicit values are kept
+    lc = learner_config(validate(RunConfig(map="4x4", episode="try")), paper)
+    assert (lc.max_steps, lc.time_limit, lc.restart_in_episode) == (1000, 1000, False)
+    lc = learner_config(validate(RunConfig(map="4x4", episode="try", time_limit=7)), paper)
+    assert lc.time_limit == 1000  # no inner limit when an episode is one try

@@ -28,7 +28,7 @@ RUN_FLAGS = (
     ("--max-episodes", "max_episodes", "cap of --episodes auto (default 128000)"),
     ("--alpha", "alpha", "learning rate (default 0.1)"),
     ("--gamma", "gamma", "discount (default 0.99)"),
-    ("--max-steps", "max_steps", "environment steps per episode (default 1000)"),
+    ("--max-steps", "max_steps", "environment steps per episode, or auto: 1000 or one whole try (default auto)"),
     ("--eps-min", "eps_min", "epsilon floor (default 0.01)"),
     ("--eps-max", "eps_max", "epsilon at episode 0 (default 1.0)"),
     ("--eps-decay", "eps_decay", "epsilon decay rate per episode (default 0.01)"),

@@ -28,7 +28,7 @@ class RunConfig:
     max_episodes: int = 128_000  # cap of "auto"
     alpha: float = QLearningConfig.alpha
     gamma: float = QLearningConfig.gamma
-    max_steps: int = QLearningConfig.max_steps
+    max_steps: int | str = AUTO  # steps per episode; auto = the paper's 1000, or longer if one try needs it
     eps_min: float = QLearningConfig.eps_min
     eps_max: float = QLearningConfig.eps_max
     eps_decay: float = QLearningConfig.eps_decay
@@ -107,7 +107,7 @@ def validate(cfg: RunConfig) -> RunConfig:
         max_episodes=_int("max_episodes", c.max_episodes, 1, 100_000_000),
         alpha=_float("alpha", c.alpha, 0.0, 1.0, lo_open=True),
         gamma=_float("gamma", c.gamma, 0.0, 1.0),
-        max_steps=_int("max_steps", c.max_steps, 1, 100_000_000),
+        max_steps=_auto_or_int("max_steps", c.max_steps, 1, 100_000_000),
         eps_min=_float("eps_min", c.eps_min, 0.0, 1.0),
         eps_max=_float("eps_max", c.eps_max, 0.0, 1.0),
         eps_decay=_float("eps_decay", c.eps_decay, 0.0, 1e6),

@@ -42,13 +42,20 @@ class RunResult:
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
-    time_limit = cfg.time_limit
-    if time_limit == AUTO:
-        time_limit = max(100, 4 * grid.shortest_length())
+    """The learner of a run. `auto` lengths: a try gets 4 x the shortest route (at least Gymnasium's 100), an
+    episode the paper's 1000 steps or one whole try if that is longer; explicit values are kept as given."""
+    try_steps = max(100, 4 * grid.shortest_length())
+    if cfg.episode == "block":
+        time_limit = try_steps if cfg.time_limit == AUTO else cfg.time_limit
+        max_steps = max(QLearningConfig.max_steps, time_limit) if cfg.max_steps == AUTO else cfg.max_steps
+        time_limit = min(time_limit, max_steps)
+    else:  # one try per episode: the episode's length is the try's
+        max_steps = max(QLearningConfig.max_steps, try_steps) if cfg.max_steps == AUTO else cfg.max_steps
+        time_limit = max_steps
     return QLearningConfig(
-        alpha=cfg.alpha, gamma=cfg.gamma, max_steps=max(cfg.max_steps, time_limit) if cfg.episode == "block"
-        else cfg.max_steps, eps_min=cfg.eps_min, eps_max=cfg.eps_max, eps_decay=cfg.eps_decay, ties=cfg.ties,
-        init=cfg.init, restart_in_episode=cfg.episode == "block", time_limit=time_limit, seed=cfg.seed,
+        alpha=cfg.alpha, gamma=cfg.gamma, max_steps=max_steps, eps_min=cfg.eps_min, eps_max=cfg.eps_max,
+        eps_decay=cfg.eps_decay, ties=cfg.ties, init=cfg.init, restart_in_episode=cfg.episode == "block",
+        time_limit=time_limit, seed=cfg.seed,
     )
 
 
