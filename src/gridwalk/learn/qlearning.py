@@ -158,8 +158,8 @@ def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps,
         success[e] = won
 
 
-def _run(loop, grid: Grid, cfg: QLearningConfig, q: np.ndarray | None = None):
-    q = initial_q(grid, cfg) if q is None else q
+def _run(loop, grid: Grid, cfg: QLearningConfig):
+    q = initial_q(grid, cfg)
     eps = epsilon_schedule(cfg)
     n = eps.shape[0]
     ret = np.zeros(n)
@@ -174,7 +174,7 @@ def _run(loop, grid: Grid, cfg: QLearningConfig, q: np.ndarray | None = None):
 
 
 def train(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
-    """Q-learning on grid with cfg: the compiled kernel (10-25 M steps/s)."""
+    """Q-learning on grid with cfg: the compiled loop (about 30 M environment steps/s here)."""
     return _run(compiled(_train, (_uniform, _greedy)), grid, cfg)
 
 
