@@ -195,8 +195,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            build_parser().print_help()
-            return EXIT_BAD_INPUT
+            raise UserError("choose a command: run, batch, robot or firmware (see gridwalk --help)")
         return int(args.func(args) or 0)
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line

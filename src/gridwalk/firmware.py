@@ -290,16 +290,22 @@ def flash(run_path: str, port: str, baud: int = 115200, dry_run: bool = False) -
 # CLI
 
 def _cmd_build(args) -> int:
+    if not -1 <= args.start_delay_ms <= 3_600_000:
+        raise UserError(f"--start-delay-ms: {args.start_delay_ms} is out of range (want -1..3600000)")
     build(args.run_dir, start_delay_ms=args.start_delay_ms)
     return 0
 
 
 def _cmd_sim(args) -> int:
+    if args.limit_ms is not None and not 0 < args.limit_ms < float("inf"):
+        raise UserError(f"--limit-ms: {args.limit_ms} is not a positive number of milliseconds")
     sim(args.run_dir, limit_ms=args.limit_ms)
     return 0
 
 
 def _cmd_flash(args) -> int:
+    if args.baud <= 0:
+        raise UserError(f"--baud: {args.baud} is not a positive baud rate")
     flash(args.run_dir, args.port, baud=args.baud, dry_run=args.dry_run)
     return 0
 
@@ -324,7 +330,6 @@ def register(subparsers) -> None:
     f.set_defaults(func=_cmd_flash)
 
     def _no_sub(args) -> int:
-        fw.print_help()
-        return 2
+        raise UserError("firmware: choose a command: build, sim or flash (see gridwalk firmware --help)")
 
     fw.set_defaults(func=_no_sub)

@@ -49,3 +49,16 @@ def test_flash_needs_a_build(tmp_path):
     run = make_run(tmp_path / "run", plan=SHORT)
     r = _cli("firmware", "flash", str(run), "--port", "/dev/ttyACM0")
     assert r.returncode == 2 and "firmware build" in r.stderr
+
+
+def test_bad_flag_values_are_refused_before_any_work(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    for argv in (["firmware"], ["firmware", "build", str(run), "--start-delay-ms", "-7"],
+                 ["firmware", "build", str(run), "--start-delay-ms", "soon"],
+                 ["firmware", "sim", str(run), "--limit-ms", "-1"],
+                 ["firmware", "sim", str(run), "--limit-ms", "nan"],
+                 ["firmware", "flash", str(run), "--port", "/dev/null", "--baud", "0", "--dry-run"]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and err.count("\n") == 1, (argv, err)
+    assert not (run / "firmware").exists()
