@@ -4,7 +4,7 @@ import random
 
 import pytest
 
-from conftest import FIXTURES, header_for, make, random_plan
+from fwhelpers import FIXTURES, header_for, make, random_plan
 
 from gridwalk import firmware as fwmod
 

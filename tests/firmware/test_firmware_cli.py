@@ -2,7 +2,7 @@
 import subprocess
 import sys
 
-from conftest import make_run
+from fwhelpers import make_run
 
 from gridwalk import firmware as fwmod
 from gridwalk.cli import main

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from conftest import paper_header, parse_stream, plan_from_header, run_host
+from fwhelpers import paper_header, parse_stream, plan_from_header, run_host
 
 from gridwalk.robot import gait_poses, offsets_to_servos, plan_poses
 from gridwalk.robot.gaits import GAIT_NAMES, gait

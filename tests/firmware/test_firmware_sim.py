@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 
-from conftest import make_run, paper_header
+from fwhelpers import make_run, paper_header
 
 from gridwalk import firmware as fwmod
 
