@@ -7,7 +7,7 @@ import pytest
 
 from gridwalk.export.header import render_header
 from gridwalk.grid import Grid
-from gridwalk.motion import plan_motion
+from gridwalk.motion import plan_motion as _plan_motion
 from gridwalk.route import table1_coords
 
 from samples import PAPER
@@ -38,6 +38,10 @@ int main(void) {
   return 0;
 }
 """
+
+
+def plan_motion(actions):
+    return _plan_motion(actions, forward_multiplier=9, turn_calls=(10, 9))
 
 
 def paper_header():

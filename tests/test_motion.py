@@ -1,15 +1,29 @@
 import pytest
 
 from gridwalk.grid import DOWN, LEFT, RIGHT, UP
-from gridwalk.motion import call_totals, plan_motion
+from gridwalk import motion
+from gridwalk.motion import call_totals
 from gridwalk.robot import DEFAULT_PROFILE, load_profile, plan_duration_s
+
+ROBOT = load_profile(DEFAULT_PROFILE)
+
+
+def plan_motion(actions, **kw):
+    """The paper robot's plan: 9 forward calls per cell, 10 left and 9 right turn calls per 90 deg."""
+    kw.setdefault("forward_multiplier", ROBOT.forward_multiplier)
+    kw.setdefault("turn_calls", tuple(ROBOT.turn_calls_per_90))
+    return motion.plan_motion(actions, **kw)
+
+
+def test_the_paper_robots_numbers():
+    assert (ROBOT.forward_multiplier, tuple(ROBOT.turn_calls_per_90)) == (9, (10, 9))
 
 PAPER_ACTIONS = [DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT]
 
 
 def plan_seconds(steps):
     """The paper robot's time for a plan (its forward call takes 4.9 s and a turn call 2.7 s)."""
-    return plan_duration_s(load_profile(DEFAULT_PROFILE), [s.as_dict() for s in steps])
+    return plan_duration_s(ROBOT, [s.as_dict() for s in steps])
 
 
 def brief(steps):

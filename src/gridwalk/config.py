@@ -6,6 +6,7 @@ Values in a config file are checked like flags; relative paths in a file are rel
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -139,7 +140,7 @@ def load_toml(path: str) -> dict:
             # A built-in map name stays a name unless a file of that name sits beside the config.
             if key == "map" and v in ("4x4", "8x8") and not (base / v).exists():
                 continue
-            data[key] = str(base / v)
+            data[key] = os.path.normpath(base / v)
     return data
 
 

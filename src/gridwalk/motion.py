@@ -45,9 +45,10 @@ def _turn(quarter: int, calls_left: int, calls_right: int) -> tuple[str, int, st
     return "turn_left", 2 * calls_left, "turn left 180"
 
 
-def plan_motion(actions, mode: str = "heading", heading: str = "Down", forward_multiplier: int = 9,
-                turn_calls: tuple[int, int] = (10, 9)) -> list[MotionStep]:
-    """actions (ids 0..3) -> motion steps. turn_calls = (left, right) calls per 90 deg."""
+def plan_motion(actions, *, forward_multiplier: int, turn_calls: tuple[int, int], mode: str = "heading",
+                heading: str = "Down") -> list[MotionStep]:
+    """actions (ids 0..3) -> motion steps. The robot's numbers come from its profile: forward-creep calls per
+    cell and turn_calls = (left, right) calls per 90 deg."""
     if mode not in MODES:
         raise ValueError(f"motion mode {mode!r}: want one of {', '.join(MODES)}")
     if heading not in CLOCKWISE:

@@ -77,7 +77,8 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
             f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
         )
     gait_seconds = {p: gait_duration_s(profile, p) for p in PRIMITIVES}
-    plans = {m: plan_motion(learned.route.actions, m, cfg.heading, multiplier, turn_calls) for m in MODES}
+    plans = {m: plan_motion(learned.route.actions, forward_multiplier=multiplier, turn_calls=turn_calls, mode=m,
+                            heading=cfg.heading) for m in MODES}
     estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
     q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
     return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
