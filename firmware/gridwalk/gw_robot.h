@@ -40,12 +40,11 @@ static inline float gwr_max_deg(uint8_t j) { return GW_READ_F32(&gw_servo_max_de
 #define GWR_COUNT_0DEG GW_PWM_COUNT_0DEG
 #define GWR_COUNT_180DEG GW_PWM_COUNT_180DEG
 #define GWR_I2C_ADDRESS GW_PCA9685_ADDR
-// The PCA9685's internal oscillator (datasheet 25 MHz) unless the profile gives a measured one.
-#ifdef GW_PCA9685_OSC_HZ
-#define GWR_PCA_OSC_HZ GW_PCA9685_OSC_HZ
-#else
-#define GWR_PCA_OSC_HZ 25000000.0f
+// The PCA9685's oscillator: the profile's [pwm].oscillator_hz (datasheet 25 MHz, or a measured value).
+#ifndef GW_PCA9685_OSC_HZ
+#error "gw_profile.h has no GW_PCA9685_OSC_HZ: regenerate it with `gridwalk robot export`"
 #endif
+#define GWR_PCA_OSC_HZ ((float)GW_PCA9685_OSC_HZ)
 // prescale = round(osc / (4096 f)) - 1 (a compile-time constant)
 #define GWR_PCA_PRESCALE ((uint8_t)((int)((GWR_PCA_OSC_HZ) / (4096.0f * (GW_PCA9685_FREQ_HZ)) + 0.5f) - 1))
 #define GWR_TICK_MS GW_TICK_MS
