@@ -110,10 +110,11 @@ SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest le
 
 def cmd_batch(args) -> int:
     import csv
+    import dataclasses
     import io
 
     from gridwalk import pipeline
-    from gridwalk.config import resolve
+    from gridwalk.config import resolve, validate
     from gridwalk.grid import read_map
     from gridwalk.runs import check_out_dir
 
@@ -138,16 +139,18 @@ def cmd_batch(args) -> int:
             name, k = f"{stem}-{k}", k + 1
         used.add(name)
         t0 = time.perf_counter()
-        n_rows = n_cols = ""
         try:
-            grid_rows = read_map(m)
-            n_rows, n_cols = len(grid_rows), len(grid_rows[0])
-            res = pipeline.compute(resolve(args.config, {**_overrides(args), "map": m, "out": None}))
+            res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
             plan = pipeline.write(res, str(out / name))
-            rows.append([m, n_rows, n_cols, "ok", plan["route_length"], plan["shortest_length"],
+            rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
                          plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
         except UserError as e:
             failed += 1
+            try:  # the size of a map that parses but cannot be solved
+                grid_rows = read_map(m)
+                n_rows, n_cols = len(grid_rows), len(grid_rows[0])
+            except UserError:
+                n_rows = n_cols = ""
             rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
         if progress is not None:
             progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")

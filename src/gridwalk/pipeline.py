@@ -20,8 +20,9 @@ from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
 from gridwalk.learn.exact import value_iteration
 from gridwalk.learn.qlearning import QLearningConfig
-from gridwalk.primitives import PRIMITIVES
 from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion
+from gridwalk.primitives import PRIMITIVES
+from gridwalk.route import table1_coords
 from gridwalk.runs import atomic_dir
 
 EXACT_MAX_STATES = 65_536  # value iteration for the report only on maps up to 256 x 256
@@ -88,7 +89,6 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
 def plan_json(res: RunResult) -> dict:
     grid, learned = res.grid, res.learned
     route = learned.route
-    n_rows = grid.shape[0]
     cells = [list(c) for c in route.cells]
     lc = learned.learner
     start_state = grid.state(grid.start)
@@ -110,7 +110,7 @@ def plan_json(res: RunResult) -> dict:
         "actions": route.names,
         "action_ids": list(route.actions),
         "cells": cells,
-        "coords": [[c, n_rows - 1 - r] for r, c in route.cells],
+        "coords": table1_coords(grid, route.cells),
         "reached_goal": route.reached_goal,
         "route_length": len(route.actions),
         "shortest_length": grid.shortest_length(),
