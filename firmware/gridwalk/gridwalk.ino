@@ -1,9 +1,10 @@
 // gridwalk firmware for the Arduino UNO + PCA9685 servo shield, 12-servo quadruped.
 //
 // On power-up: stand in neutral, print "ready", wait for the start signal (GW_START_DELAY_MS or a
-// serial line "start"), run the motion plan of dataArray.h exactly once ("step i/n <primitive> x<count>"
-// per step), stand still in neutral, print "done" and stop (sleep with interrupts off). Any servo-bus
-// failure stops the motion with "error: ...". Serial at GW_BAUD (115200).
+// serial line "start"), walk the active plan once ("step i/n <primitive> x<count>" per step), stand still
+// in neutral, print "done" and wait for the next command. The active plan is the one received over the link
+// (EEPROM) or else the one compiled in (dataArray.h); gw_session runs it and answers the link (frames and
+// line mode, docs/protocol.md). Any servo-bus failure stops the motion with "error: ...". Serial at GW_BAUD.
 //
 // dataArray.h comes from `gridwalk run`, gw_profile.h from `gridwalk robot export`; `gridwalk firmware
 // build RUN_DIR` puts both beside this file in RUN_DIR/firmware/gridwalk/ so it opens in the Arduino IDE.
@@ -17,10 +18,10 @@
 #include "gw_pca9685.h"
 #include "gw_robot.h"
 #include "gw_runner.h"
+#include "gw_session.h"
 
 static GwPca9685 pca;
 static GwMover mover;
-static uint32_t plan_start_ms;
 static uint8_t ch_first, ch_count;
 static int8_t slot_of_joint[GW_NJ];  // index into the burst of joint j
 
@@ -65,13 +66,19 @@ static void map_channels() {
 class UnoIo : public GwRunnerIo {
  public:
   void wait_until(uint32_t t_rel) {
-    while (!gw_reached(millis(), plan_start_ms, t_rel)) idle();
+    while (!gw_reached(millis(), gw_plan_t0, t_rel)) {
+      gw_session_service();  // frames and commands are answered while the servos move
+      idle();
+    }
   }
   uint8_t write_pose(const uint16_t counts[GW_NJ]) {
+    if (gw_session_stop_asked()) return GW_RUN_STOPPED;  // hold the pose of the last tick
     uint16_t off[16];
     for (uint8_t i = 0; i < ch_count; i++) off[i] = 0xFFFF;  // channels between ours: off
     for (uint8_t j = 0; j < GW_NJ; j++) off[slot_of_joint[j]] = counts[j];
-    return pca.write_channels(ch_first, ch_count, off);
+    const uint8_t err = pca.write_channels(ch_first, ch_count, off);
+    if (!err) gw_session_pose_written(counts);
+    return err;
   }
   void log_step(uint16_t i, uint16_t n, uint8_t prim, uint16_t count) {
     Serial.print(F("step "));
@@ -87,27 +94,7 @@ class UnoIo : public GwRunnerIo {
 
 static UnoIo io;
 
-static void wait_for_start() {
-  const uint32_t t0 = millis();
-  char line[12];
-  uint8_t len = 0;
-  for (;;) {
-    while (Serial.available() > 0) {
-      const char c = (char)Serial.read();
-      if (c == '\n' || c == '\r') {
-        line[len] = 0;
-        if (len > 0 && strcmp(line, "start") == 0) return;
-        len = 0;
-      } else if (len < sizeof(line) - 1) {
-        line[len++] = c;
-      }
-    }
-#if GW_START_DELAY_MS >= 0
-    if (gw_reached(millis(), t0, (uint32_t)GW_START_DELAY_MS)) return;
-#endif
-    idle();
-  }
-}
+void gw_board_fault(uint8_t err) { fail_i2c(err); }
 
 void setup() {
   Serial.begin(GW_BAUD);
@@ -120,22 +107,9 @@ void setup() {
   gw_pose_counts(neutral, counts);
   err = io.write_pose(counts);  // stand in neutral while waiting
   if (err) fail_i2c(err);
-  uint16_t bad = 0;
-  if (gw_plan_check(&bad)) {
-    Serial.print(F("error: plan step "));
-    Serial.print(bad + 1);
-    Serial.println(F(" has an unknown primitive or a zero count"));
-    halt();
-  }
-  Serial.println(F("ready"));
-  wait_for_start();
-  plan_start_ms = millis();
-  err = gw_run_plan(io, mover);
-  if (err) fail_i2c(err);
-  Serial.println(F("done"));
-  halt();  // never replays the plan
+  gw_session_begin(io, mover, true);
 }
 
 void loop() {
-  halt();
+  gw_session_loop();
 }

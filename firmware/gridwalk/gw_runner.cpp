@@ -15,14 +15,23 @@ uint16_t gw_plan_len() { return GW_PLAN_LEN; }
 uint8_t gw_plan_prim_at(uint16_t i) { return i < GW_PLAN_LEN ? gwr_read_u8(&gw_plan_prim[i]) : 0xFF; }
 uint16_t gw_plan_count_at(uint16_t i) { return i < GW_PLAN_LEN ? gwr_read_u16(&gw_plan_count[i]) : 0; }
 
-uint8_t gw_plan_check(uint16_t *bad_step) {
-  for (uint16_t i = 0; i < GW_PLAN_LEN; i++) {
-    if (gw_plan_prim_at(i) >= GW_PRIM_COUNT || gw_plan_count_at(i) == 0) {
+uint16_t GwFlashPlan::len() const { return gw_plan_len(); }
+uint8_t GwFlashPlan::prim(uint16_t i) const { return gw_plan_prim_at(i); }
+uint16_t GwFlashPlan::count(uint16_t i) const { return gw_plan_count_at(i); }
+
+uint8_t gw_plan_check(const GwPlanSource &plan, uint16_t *bad_step) {
+  for (uint16_t i = 0; i < plan.len(); i++) {
+    if (plan.prim(i) >= GW_PRIM_COUNT || plan.count(i) == 0) {
       if (bad_step) *bad_step = i;
       return GW_RUN_BAD_PLAN;
     }
   }
   return GW_RUN_OK;
+}
+
+uint8_t gw_plan_check(uint16_t *bad_step) {
+  GwFlashPlan flash;
+  return gw_plan_check(flash, bad_step);
 }
 
 static bool same_counts(const float *a, const float *b) {
@@ -32,29 +41,61 @@ static bool same_counts(const float *a, const float *b) {
   return true;
 }
 
-uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv) {
-  if (gw_plan_check(0)) return GW_RUN_BAD_PLAN;
+uint8_t GwRunner::begin(GwRunnerIo &io, GwMover &mv, const GwPlanSource &plan, uint32_t from) {
+  plan_ = &plan;
+  step_ = 0;
+  call_ = 0;
+  done_ = 0;
+  logged_ = false;
+  if (gw_plan_check(plan, 0)) {
+    step_ = plan.len();
+    return GW_RUN_BAD_PLAN;
+  }
+  // the cursor: skip `from` finished calls
+  while (step_ < plan.len() && done_ + plan.count(step_) <= from) {
+    done_ += plan.count(step_);
+    step_++;
+  }
+  if (step_ < plan.len()) {
+    call_ = (uint16_t)(from - done_);
+    done_ = from;
+  }
   float neutral[GW_NJ];
   gw_neutral_deg(neutral);
   uint16_t counts[GW_NJ];
   gw_pose_counts(neutral, counts);
   mv.reset(neutral, 0);
   io.wait_until(0);
-  uint8_t err = io.write_pose(counts);
+  return io.write_pose(counts);
+}
+
+uint8_t GwRunner::next(GwRunnerIo &io, GwMover &mv) {
+  if (finished()) return GW_RUN_OK;
+  const uint8_t prim = plan_->prim(step_);
+  const uint16_t count = plan_->count(step_);
+  if (call_ == 0 || !logged_) io.log_step((uint16_t)(step_ + 1), plan_->len(), prim, count);
+  logged_ = true;
+  const uint8_t err = gw_gait_call(io, mv, prim);
   if (err) return err;
-  for (uint16_t i = 0; i < GW_PLAN_LEN; i++) {
-    const uint8_t prim = gw_plan_prim_at(i);
-    const uint16_t count = gw_plan_count_at(i);
-    io.log_step((uint16_t)(i + 1), GW_PLAN_LEN, prim, count);
-    for (uint16_t c = 0; c < count; c++) {
-      err = gw_gait_call(io, mv, prim);
-      if (err) return err;
-    }
-  }
-  // Stand still in neutral: every gait of a valid profile ends there already, then this is a no-op.
-  if (!same_counts(mv.pose(), neutral)) {
-    err = gw_gait_call(io, mv, GWR_GAIT_STAND);
-    if (err) return err;
+  done_++;
+  if (++call_ >= count) {
+    call_ = 0;
+    step_++;
   }
   return GW_RUN_OK;
+}
+
+uint8_t GwRunner::finish(GwRunnerIo &io, GwMover &mv) {
+  float neutral[GW_NJ];
+  gw_neutral_deg(neutral);
+  if (same_counts(mv.pose(), neutral)) return GW_RUN_OK;
+  return gw_gait_call(io, mv, GWR_GAIT_STAND);
+}
+
+uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv) {
+  GwFlashPlan flash;
+  GwRunner run;
+  uint8_t err = run.begin(io, mv, flash, 0);
+  while (!err && !run.finished()) err = run.next(io, mv);
+  return err ? err : run.finish(io, mv);
 }

@@ -11,16 +11,28 @@
  *     --addr A            7-bit I2C address of the virtual PCA9685 (default 0x40)
  *     --fail-after N      the device stops answering (NACK) after N pose bursts
  *     --millis-start V    set the Arduino core's timer0_millis to V right after start-up
+ *     --end-on-line TEXT  end the run (end "done") 50 ms after the firmware prints the line TEXT
+ *     --reset-at MS       reset the MCU at MS simulated ms (EEPROM kept, like the reset pin); repeatable
+ *     --eeprom FILE       the EEPROM's 1024 bytes: read at start if FILE exists, written at the end
+ *     --pty               the UART on a pseudo-terminal: its path is the first line on stdout
+ *                         ("pty /dev/pts/N"); runs until SIGTERM/SIGINT or --limit-ms
+ *     --realtime F        never run faster than F x real time (pty use; 0 = as fast as it goes)
  *
  * Deterministic: no real-time sleeping (simavr's sleep callback is replaced), the host
  * clock is only read to report the simulation speed. The run ends when the firmware
  * sleeps with interrupts off (simavr's cpu_Done), crashes, or at the time limit.
  */
+#define _GNU_SOURCE  /* posix_openpt, ptsname, cfmakeraw */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <stdint.h>
 #include <time.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <termios.h>
+#include <unistd.h>
 
 #include <simavr/sim_avr.h>
 #include <simavr/sim_elf.h>
@@ -28,9 +40,11 @@
 #include <simavr/sim_cycle_timers.h>
 #include <simavr/avr_twi.h>
 #include <simavr/avr_uart.h>
+#include <simavr/avr_eeprom.h>
 
 #define F_CPU_HZ 16000000UL
 #define MAX_SENDS 8
+#define MAX_RESETS 16
 #define MAX_LINES 4096
 #define LINE_MAX_LEN 120
 
@@ -157,6 +171,11 @@ static char cur[LINE_MAX_LEN];
 static int curlen;
 static FILE *serial_log;
 static long uart_bytes;
+static const char *end_line;      /* --end-on-line */
+static double end_at_ms = -1.0;   /* when the run ends because of it */
+static int pty_fd = -1;           /* --pty: master side */
+static uint8_t pty_out[4096];
+static size_t pty_out_len;
 
 static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param)
 {
@@ -164,8 +183,16 @@ static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param)
     uint8_t c = (uint8_t)value;
     uart_bytes++;
     if (serial_log) fputc(c, serial_log);
+    if (pty_fd >= 0 && pty_out_len < sizeof pty_out) pty_out[pty_out_len++] = c;
+    /* link frames (docs/protocol.md: 0xA5, length, seq, type, payload, 2 CRC bytes) are not text lines */
+    static int frame_left = -1;  /* bytes of the frame still to skip; -2: the length byte comes next */
+    if (frame_left == -2) { frame_left = c + 4; return; }
+    if (frame_left > 0) { frame_left--; return; }
+    if (c == 0xA5) { frame_left = -2; return; }
     if (c == '\r') return;
     if (c == '\n') {
+        if (end_line && end_at_ms < 0 && curlen == (int)strlen(end_line) && !memcmp(cur, end_line, (size_t)curlen))
+            end_at_ms = now_ms() + 50.0;
         if (nlines < MAX_LINES) {
             lines[nlines].t_ms = now_ms();
             memcpy(lines[nlines].text, cur, (size_t)curlen);
@@ -210,6 +237,107 @@ static avr_cycle_count_t send_timer(struct avr_t *a, avr_cycle_count_t when, voi
     return 0;
 }
 
+/* ---------------- pty, resets, EEPROM ---------------- */
+static uint8_t pty_in[1024];
+static size_t pty_in_len, pty_in_pos;
+static double realtime;            /* --realtime factor, 0: unthrottled */
+static struct timespec wall0;
+static volatile sig_atomic_t stop_flag;
+static long resets_done;
+
+static void on_signal(int sig) { (void)sig; stop_flag = 1; }
+
+static double wall_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)(t.tv_sec - wall0.tv_sec) * 1e3 + (double)(t.tv_nsec - wall0.tv_nsec) * 1e-6;
+}
+
+static void pty_flush(void)
+{
+    size_t done = 0;
+    while (done < pty_out_len) {
+        ssize_t n = write(pty_fd, pty_out + done, pty_out_len - done);
+        if (n <= 0) break;  /* nobody reads the other side: the bytes are lost, as on a real line */
+        done += (size_t)n;
+    }
+    pty_out_len = 0;
+}
+
+/* every 87 us (one byte at 115200 baud): one byte from the host into the UART, output to the host */
+static avr_cycle_count_t pty_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a; (void)param;
+    static unsigned tick;
+    if (pty_out_len) pty_flush();
+    if (pty_in_pos >= pty_in_len && (++tick % 12) == 0) {  /* poll the host about every ms */
+        ssize_t n = read(pty_fd, pty_in, sizeof pty_in);
+        pty_in_len = n > 0 ? (size_t)n : 0;
+        pty_in_pos = 0;
+    }
+    if (pty_in_pos < pty_in_len && !uart_xoff) {
+        avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), pty_in[pty_in_pos++]);
+    }
+    if (realtime > 0 && (tick % 64) == 0) {
+        double ahead = now_ms() / realtime - wall_ms();
+        if (ahead > 1.0) {
+            struct timespec d = {0, (long)(ahead * 1e6)};
+            nanosleep(&d, NULL);
+        }
+    }
+    return when + F_CPU_HZ / 11520;
+}
+
+static int open_pty(void)
+{
+    int fd = posix_openpt(O_RDWR | O_NOCTTY);
+    if (fd < 0 || grantpt(fd) || unlockpt(fd)) { perror("gw_sim: pty"); exit(2); }
+    const char *name = ptsname(fd);
+    int slave = open(name, O_RDWR | O_NOCTTY);  /* raw mode, held open so the host may come and go */
+    struct termios t;
+    if (slave < 0 || tcgetattr(slave, &t)) { perror(name); exit(2); }
+    cfmakeraw(&t);
+    cfsetispeed(&t, B115200);
+    cfsetospeed(&t, B115200);
+    tcsetattr(slave, TCSANOW, &t);
+    fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) | O_NONBLOCK);
+    printf("pty %s\n", name);
+    fflush(stdout);
+    return fd;
+}
+
+static double reset_at[MAX_RESETS];
+static int nresets;
+
+static avr_cycle_count_t reset_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)when; (void)param;
+    avr_reset(a);  /* the reset pin: registers and I/O reset, EEPROM kept */
+    resets_done++;
+    return 0;
+}
+
+static void eeprom_io(const char *path, int save)
+{
+    static uint8_t buf[1024];
+    avr_eeprom_desc_t d = {.ee = NULL, .offset = 0, .size = sizeof buf};
+    if (save) {
+        avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d);
+        FILE *f = fopen(path, "wb");
+        if (!f || !d.ee || fwrite(d.ee, 1, sizeof buf, f) != sizeof buf) { perror(path); exit(2); }
+        fclose(f);
+        return;
+    }
+    FILE *f = fopen(path, "rb");
+    if (!f) return;  /* a new robot: erased EEPROM */
+    size_t n = fread(buf, 1, sizeof buf, f);
+    fclose(f);
+    if (n != sizeof buf) { fprintf(stderr, "gw_sim: %s is not a 1024-byte EEPROM image\n", path); exit(2); }
+    d.ee = buf;
+    avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d);
+}
+
 /* ---------------- run ---------------- */
 static void no_sleep(avr_t *a, avr_cycle_count_t howlong) { (void)a; (void)howlong; }
 
@@ -231,7 +359,7 @@ static void json_str(FILE *f, const char *s)
     fputc('"', f);
     for (; *s; s++) {
         if (*s == '"' || *s == '\\') fprintf(f, "\\%c", *s);
-        else if ((unsigned char)*s < 0x20) fprintf(f, "\\u%04x", (unsigned char)*s);
+        else if ((unsigned char)*s < 0x20 || (unsigned char)*s >= 0x7F) fprintf(f, "\\u%04x", (unsigned char)*s);
         else fputc(*s, f);
     }
     fputc('"', f);
@@ -240,13 +368,15 @@ static void json_str(FILE *f, const char *s)
 static void usage(void)
 {
     fprintf(stderr, "usage: gw_sim FIRMWARE.elf [--trace F] [--log F] [--summary F] [--limit-ms MS] "
-                    "[--send MS:TEXT]... [--addr A] [--fail-after N] [--millis-start V]\n");
+                    "[--send MS:TEXT]... [--addr A] [--fail-after N] [--millis-start V] [--end-on-line TEXT] "
+                    "[--reset-at MS]... [--eeprom FILE] [--pty] [--realtime F]\n");
     exit(2);
 }
 
 int main(int argc, char **argv)
 {
-    const char *elf = NULL, *trace_path = NULL, *log_path = NULL, *summary_path = NULL;
+    const char *elf = NULL, *trace_path = NULL, *log_path = NULL, *summary_path = NULL, *eeprom_path = NULL;
+    int use_pty = 0;
     double limit_ms = 1800000.0;
     memset(&pca, 0, sizeof pca);
     pca.addr7 = 0x40;
@@ -264,6 +394,15 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--addr") && v) { pca.addr7 = (uint8_t)strtol(v, NULL, 0); i++; }
         else if (!strcmp(a, "--fail-after") && v) { pca.fail_after = atol(v); i++; }
         else if (!strcmp(a, "--millis-start") && v) { millis_start = (uint32_t)strtoul(v, NULL, 0); millis_set = 1; i++; }
+        else if (!strcmp(a, "--end-on-line") && v) { end_line = v; i++; }
+        else if (!strcmp(a, "--eeprom") && v) { eeprom_path = v; i++; }
+        else if (!strcmp(a, "--pty")) { use_pty = 1; }
+        else if (!strcmp(a, "--realtime") && v) { realtime = atof(v); i++; }
+        else if (!strcmp(a, "--reset-at") && v) {
+            if (nresets >= MAX_RESETS) usage();
+            reset_at[nresets++] = atof(v);
+            i++;
+        }
         else if (!strcmp(a, "--send") && v) {
             const char *colon = strchr(v, ':');
             if (!colon || nsends >= MAX_SENDS) usage();
@@ -330,6 +469,20 @@ int main(int argc, char **argv)
         avr_cycle_timer_register(avr, at, send_timer, &sends[i]);
     }
 
+    if (eeprom_path) eeprom_io(eeprom_path, 0);
+    for (int i = 0; i < nresets; i++) {
+        avr_cycle_count_t at = (avr_cycle_count_t)(reset_at[i] * (F_CPU_HZ / 1000));
+        avr_cycle_timer_register(avr, at < 1 ? 1 : at, reset_timer, NULL);
+    }
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
+    signal(SIGPIPE, SIG_IGN);
+    clock_gettime(CLOCK_MONOTONIC, &wall0);
+    if (use_pty) {
+        pty_fd = open_pty();
+        avr_cycle_timer_register(avr, F_CPU_HZ / 11520, pty_timer, NULL);
+    }
+
     struct timespec w0, w1;
     clock_gettime(CLOCK_MONOTONIC, &w0);
     avr_cycle_count_t limit = (avr_cycle_count_t)(limit_ms * (F_CPU_HZ / 1000));
@@ -338,6 +491,8 @@ int main(int argc, char **argv)
         state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) break;
         if (avr->cycle >= limit) break;
+        if (end_at_ms >= 0 && now_ms() >= end_at_ms) { state = cpu_Done; break; }
+        if (stop_flag) break;
     }
     clock_gettime(CLOCK_MONOTONIC, &w1);
     double wall_s = (double)(w1.tv_sec - w0.tv_sec) + (double)(w1.tv_nsec - w0.tv_nsec) * 1e-9;
@@ -349,7 +504,10 @@ int main(int argc, char **argv)
         lines[nlines].text[curlen] = 0;
         nlines++;
     }
-    const char *end = state == cpu_Done ? "done" : state == cpu_Crashed ? "crashed" : "time_limit";
+    const char *end = state == cpu_Done ? "done" : state == cpu_Crashed ? "crashed"
+                    : stop_flag ? "stopped" : "time_limit";
+    if (pty_fd >= 0) pty_flush();
+    if (eeprom_path) eeprom_io(eeprom_path, 1);
 
     if (pca.trace) fclose(pca.trace);
     if (serial_log) fclose(serial_log);
@@ -363,7 +521,7 @@ int main(int argc, char **argv)
                    "\"transactions\": %ld, \"nacks\": %ld},\n",
                 pca.addr7, pca.reg[0], pca.reg[1], pca.reg[0xFE], pca.prescale_writes,
                 pca.sleep_violations, pca.bursts, pca.transactions, pca.nacks);
-        fprintf(s, "  \"uart_bytes\": %ld,\n  \"lines\": [", uart_bytes);
+        fprintf(s, "  \"uart_bytes\": %ld,\n  \"resets\": %ld,\n  \"lines\": [", uart_bytes, resets_done);
         for (int i = 0; i < nlines; i++) {
             fprintf(s, "%s\n    {\"t_ms\": %.3f, \"text\": ", i ? "," : "", lines[i].t_ms);
             json_str(s, lines[i].text);

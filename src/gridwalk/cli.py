@@ -190,6 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     robot_cli.register(sub)
     firmware.register(sub)
+    from gridwalk.link import cli as link_cli
+
+    link_cli.register(sub)
     return p
 
 
@@ -198,7 +201,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot or firmware (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware or stream (see gridwalk --help)")
         return int(args.func(args) or 0)
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line

@@ -173,7 +173,7 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
     out.mkdir(parents=True, exist_ok=True)
     sim = harness(build_dir or (out / "harness"))
     cmd = [str(sim), str(elf), "--trace", str(out / "trace.csv"), "--log", str(out / "serial.log"),
-           "--summary", str(out / "summary.json"), "--limit-ms", str(limit_ms)]
+           "--summary", str(out / "summary.json"), "--limit-ms", str(limit_ms), "--end-on-line", "done"]
     if send_start_ms is not None:
         cmd += ["--send", f"{send_start_ms}:start"]
     cmd += extra or []
@@ -297,6 +297,10 @@ def _cmd_build(args) -> int:
 
 
 def _cmd_sim(args) -> int:
+    if args.pty:
+        from gridwalk.link.cli import run_virtual
+
+        return run_virtual(args)
     if args.limit_ms is not None and not 0 < args.limit_ms < float("inf"):
         raise UserError(f"--limit-ms: {args.limit_ms} is not a positive number of milliseconds")
     sim(args.run_dir, limit_ms=args.limit_ms)
@@ -321,6 +325,13 @@ def register(subparsers) -> None:
     s = sub.add_parser("sim", help="run the built firmware in simavr; trace and log into RUN_DIR/firmware/sim/")
     s.add_argument("run_dir", metavar="RUN_DIR")
     s.add_argument("--limit-ms", type=float, default=None, help="simulated time limit (default: plan time + margin)")
+    s.add_argument("--pty", action="store_true",
+                   help="a virtual robot: the UART on a pseudo-terminal (its path is the first line) for "
+                        "`gridwalk stream`, until Ctrl-C; trace, log and EEPROM in RUN_DIR/firmware/virtual/")
+    s.add_argument("--realtime", type=float, default=1.0,
+                   help="with --pty: at most this many times real time (0: as fast as simavr goes; default 1)")
+    s.add_argument("--reset-at", type=float, action="append", metavar="MS",
+                   help="with --pty: reset the MCU at this simulated ms (repeatable)")
     s.set_defaults(func=_cmd_sim)
     f = sub.add_parser("flash", help="upload RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude")
     f.add_argument("run_dir", metavar="RUN_DIR")

@@ -14,7 +14,7 @@ from gridwalk.errors import UserError
 
 def register(subparsers) -> argparse.ArgumentParser:
     robot = subparsers.add_parser("robot", help="the robot profile: summary, gait poses, firmware tables")
-    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export}")
+    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export,status,do}")
     robot.set_defaults(func=_usage)
 
     show = sub.add_parser("show", help="a readable summary of a robot profile")
@@ -32,6 +32,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     export.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
     export.add_argument("--out", required=True, help="output folder")
     export.set_defaults(func=cmd_export)
+
+    from gridwalk.link import cli as link_cli  # the robot on a serial port: status, line-mode commands
+
+    link_cli.register_robot(sub)
     return robot
 
 
@@ -46,7 +50,7 @@ def _positive(text: str) -> int:
 
 
 def _usage(args) -> int:
-    raise UserError("robot: choose a command: show, poses or export (see gridwalk robot --help)")
+    raise UserError("robot: choose a command: show, poses, export, status or do (see gridwalk robot --help)")
 
 
 def _load(path):

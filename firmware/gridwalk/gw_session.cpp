@@ -1,0 +1,525 @@
+// gridwalk firmware: the robot's side of the link. See gw_session.h and docs/protocol.md.
+#include "gw_session.h"
+
+#include <Arduino.h>
+#include <string.h>
+#if defined(__AVR__)
+#include <avr/sleep.h>
+#endif
+
+#include "gw_config.h"
+#include "gw_link.h"
+#include "gw_robot.h"
+#include "gw_store.h"
+
+uint32_t gw_plan_t0;
+
+namespace {
+
+class StorePlan : public GwPlanSource {
+ public:
+  uint16_t len() const { return gws_plan().n_steps; }
+  uint8_t prim(uint16_t i) const { return gws_prim(i); }
+  uint16_t count(uint16_t i) const { return gws_count(i); }
+};
+
+StorePlan plan;
+GwRunnerIo *io;
+GwMover *mv;
+GwRunner runner;
+uint8_t state;
+uint16_t done_calls;  // calls of the active plan finished in this run
+uint16_t run_id;
+bool begun;           // runner.begin() done for the current stretch of walking
+bool stop_req, pause_req;
+bool auto_start;
+uint32_t boot_ms;
+uint16_t held[GW_NJ];  // the pose last written
+bool have_held;
+
+uint8_t man_prim, man_back;
+uint16_t man_left, man_n;
+char man_cmd;
+
+GwlParser parser;
+uint32_t last_byte_ms;
+uint8_t out[GWL_MAX_PAYLOAD + GWL_FRAME_OVERHEAD];
+uint8_t reply[GWL_MAX_PAYLOAD + GWL_FRAME_OVERHEAD];  // the last answer, sent again for a repeated frame
+uint8_t reply_len, reply_seq, reply_type;
+uint8_t event_seq;
+
+char line[20];
+uint8_t line_len;
+bool line_bad;
+
+void idle() {
+#if defined(__AVR__)
+  set_sleep_mode(SLEEP_MODE_IDLE);  // woken by the millis() timer or serial input
+  sleep_mode();
+#endif
+}
+
+// the step and call-in-step of call `done` (0-based over the plan)
+void cursor(uint16_t done, uint16_t *step, uint16_t *call) {
+  uint16_t s = 0;
+  uint32_t acc = 0;
+  const uint16_t n = plan.len();
+  while (s < n && acc + plan.count(s) <= done) acc += plan.count(s++);
+  *step = s;
+  *call = (uint16_t)(s < n ? done - acc : 0);
+}
+
+void status_payload(uint8_t *p) {
+  const GwPlanInfo &pl = gws_plan();
+  uint16_t step, call;
+  cursor(done_calls, &step, &call);
+  p[0] = state;
+  p[1] = pl.source;
+  gwl_put16(p + 2, pl.crc);
+  gwl_put32(p + 4, pl.plan_id);
+  gwl_put16(p + 8, pl.n_steps);
+  gwl_put16(p + 10, pl.total_calls);
+  gwl_put16(p + 12, done_calls);
+  gwl_put16(p + 14, step);
+  gwl_put16(p + 16, call);
+  gwl_put16(p + 18, run_id);
+}
+
+void send(uint8_t seq, uint8_t type, const uint8_t *payload, uint8_t len, bool is_reply) {
+  const uint8_t n = gwl_encode(out, seq, type, payload, len);
+  Serial.write(out, n);
+  if (is_reply) {
+    memcpy(reply, out, n);
+    reply_len = n;
+  }
+}
+
+void event() {
+  uint8_t p[GWL_STATUS_BYTES];
+  status_payload(p);
+  send(event_seq++, GWL_T_EVENT, p, sizeof p, false);
+}
+
+void ack_status(uint8_t seq, uint8_t type) {
+  uint8_t p[1 + GWL_STATUS_BYTES];
+  p[0] = type;
+  status_payload(p + 1);
+  send(seq, GWL_T_ACK, p, sizeof p, true);
+}
+
+void nack(uint8_t seq, uint8_t type, uint8_t reason, uint16_t detail) {
+  uint8_t p[GWL_NACK_INFO_BYTES] = {type, reason, (uint8_t)detail, (uint8_t)(detail >> 8)};
+  send(seq, GWL_T_NACK, p, sizeof p, true);
+}
+
+void print_where(const __FlashStringHelper *what) {
+  uint16_t step, call;
+  cursor(done_calls, &step, &call);
+  Serial.print(what);
+  Serial.print(F(" at step "));
+  Serial.print(step + 1 > plan.len() ? plan.len() : step + 1);
+  Serial.print('/');
+  Serial.print(plan.len());
+  Serial.print(F(" call "));
+  Serial.print(call + 1);
+  Serial.print(F(", "));
+  Serial.print(done_calls);
+  Serial.print('/');
+  Serial.print(gws_plan().total_calls);
+  Serial.println(F(" calls done"));
+}
+
+const __FlashStringHelper *state_name(uint8_t s) {
+  switch (s) {
+    case GWL_ST_IDLE: return F("idle");
+    case GWL_ST_RUNNING: return F("walking");
+    case GWL_ST_PAUSED: return F("paused");
+    case GWL_ST_STOPPED: return F("stopped");
+    case GWL_ST_DONE: return F("done");
+    case GWL_ST_UNFINISHED: return F("unfinished");
+    case GWL_ST_MOVING: return F("moving");
+    default: return F("fault");
+  }
+}
+
+void print_status() {
+  const GwPlanInfo &pl = gws_plan();
+  Serial.print(F("status: "));
+  Serial.print(state_name(state));
+  Serial.print(F(", plan "));
+  Serial.print(pl.source == GWL_SRC_EEPROM ? F("eeprom") : F("flash"));
+  Serial.print(F(" crc "));
+  Serial.print(pl.crc, HEX);
+  Serial.print(F(", "));
+  Serial.print(pl.n_steps);
+  Serial.print(F(" steps, "));
+  Serial.print(done_calls);
+  Serial.print('/');
+  Serial.print(pl.total_calls);
+  Serial.println(F(" calls done"));
+}
+
+float count_deg(uint16_t c) { return (float)((int16_t)c - GW_PWM_COUNT_0DEG) * 180.0f / (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG); }
+
+// Walk back to neutral from a pose held after `stop` (a stand call from the pose last written).
+uint8_t to_neutral() {
+  float neutral[GW_NJ];
+  gw_neutral_deg(neutral);
+  uint16_t nc[GW_NJ];
+  gw_pose_counts(neutral, nc);
+  if (!have_held || memcmp(nc, held, sizeof held) == 0) return 0;
+  float from[GW_NJ];
+  for (uint8_t j = 0; j < GW_NJ; j++) from[j] = count_deg(held[j]);
+  gw_plan_t0 = millis();
+  mv->reset(from, 0);
+  return gw_gait_call(*io, *mv, GWR_GAIT_STAND);
+}
+
+void fault(uint8_t err) {
+  state = GWL_ST_FAULT;
+  event();
+  gw_board_fault(err);
+}
+
+bool can_walk() { return state != GWL_ST_RUNNING && state != GWL_ST_MOVING && state != GWL_ST_FAULT; }
+
+void start_walk(uint16_t from, uint16_t rid) {
+  auto_start = false;
+  const uint8_t err = to_neutral();
+  if (err == GW_RUN_STOPPED) return;
+  if (err) fault(err);
+  done_calls = from;
+  run_id = rid;
+  begun = false;
+  stop_req = pause_req = false;
+  state = GWL_ST_RUNNING;
+  gws_save(done_calls, run_id);
+}
+
+void stopped() {
+  stop_req = false;
+  print_where(F("stopped"));
+}
+
+void walk_one() {
+  uint8_t err = 0;
+  if (!begun) {
+    begun = true;
+    gw_plan_t0 = millis();
+    err = runner.begin(*io, *mv, plan, done_calls);
+    if (!err) event();
+  }
+  if (!err && pause_req) {
+    pause_req = false;
+    state = GWL_ST_PAUSED;
+    print_where(F("paused"));
+    event();
+    return;
+  }
+  if (!err && !runner.finished()) {
+    err = runner.next(*io, *mv);
+    if (!err) {
+      done_calls = (uint16_t)runner.done();
+      gws_save(done_calls, run_id);
+      if (!runner.finished()) event();
+    }
+  }
+  if (!err && runner.finished()) {
+    err = runner.finish(*io, *mv);
+    if (!err) {
+      state = GWL_ST_DONE;
+      Serial.println(F("done"));
+      event();
+      return;
+    }
+  }
+  if (err == GW_RUN_STOPPED) {
+    state = GWL_ST_STOPPED;
+    stopped();
+    event();
+  } else if (err) {
+    fault(err);
+  }
+}
+
+void start_manual(char cmd, uint8_t prim, uint16_t n) {
+  const uint8_t back = state;
+  const uint8_t err = to_neutral();
+  if (err && err != GW_RUN_STOPPED) fault(err);
+  if (err) return;
+  man_cmd = cmd;
+  man_prim = prim;
+  man_left = man_n = n;
+  man_back = back;
+  stop_req = false;
+  state = GWL_ST_MOVING;
+  float neutral[GW_NJ];
+  gw_neutral_deg(neutral);
+  gw_plan_t0 = millis();
+  mv->reset(neutral, 0);
+  Serial.print(F("ok "));
+  Serial.print(cmd);
+  Serial.print(' ');
+  Serial.println(n);
+}
+
+void move_one() {
+  uint8_t err = 0;
+  if (man_left > 0) {
+    err = gw_gait_call(*io, *mv, man_prim);
+    if (!err) man_left--;
+  }
+  if (!err && man_left == 0) err = runner.finish(*io, *mv);
+  if (err == GW_RUN_STOPPED) {
+    stop_req = false;
+    state = man_back;
+    Serial.print(F("stopped "));
+    Serial.print(man_cmd);
+    Serial.print(F(" after "));
+    Serial.print(man_n - man_left);
+    Serial.print('/');
+    Serial.println(man_n);
+    return;
+  }
+  if (err) fault(err);
+  if (man_left == 0) {
+    state = man_back;
+    Serial.print(F("done "));
+    Serial.print(man_cmd);
+    Serial.print(' ');
+    Serial.println(man_n);
+  }
+}
+
+bool resumable() { return state == GWL_ST_PAUSED || state == GWL_ST_STOPPED || state == GWL_ST_UNFINISHED; }
+
+void handle_frame() {
+  const uint8_t seq = parser.seq, type = parser.type, len = parser.len;
+  const uint8_t *p = parser.payload;
+  auto_start = false;  // somebody is talking to the robot: it does not start on its own any more
+  if (type == GWL_T_HELLO) {
+    reply_len = 0;  // a new session: forget the answer kept for repeats
+    uint8_t info[1 + GWL_HELLO_INFO_BYTES];
+    info[0] = type;
+    info[1] = GWL_PROTO_VERSION;
+    info[2] = GWL_FW_MAJOR;
+    info[3] = GWL_FW_MINOR;
+    info[4] = GWL_FW_PATCH;
+    gwl_put32(info + 5, gwl_tables_hash());
+    gwl_put16(info + 9, GWL_EE_MAX_STEPS);
+    info[11] = GWL_MAX_PAYLOAD;
+    info[12] = GW_PRIM_COUNT;
+    gwl_put16(info + 13, GWL_MAX_CALLS);
+    send(seq, GWL_T_ACK, info, sizeof info, true);
+    reply_seq = seq;
+    reply_type = type;
+    return;
+  }
+  if (reply_len && seq == reply_seq && type == reply_type && type != GWL_T_STATUS) {
+    Serial.write(reply, reply_len);  // a repeat of the last frame (its answer was lost): answer, do not redo
+    return;
+  }
+  reply_seq = seq;
+  reply_type = type;
+  const bool moving = state == GWL_ST_RUNNING || state == GWL_ST_MOVING;
+  switch (type) {
+    case GWL_T_STATUS:
+      ack_status(seq, type);
+      return;
+    case GWL_T_PLAN_BEGIN: {
+      if (len != GWL_PLAN_BEGIN_BYTES) return nack(seq, type, GWL_NACK_BAD_LENGTH, len);
+      if (moving) return nack(seq, type, GWL_NACK_BUSY, 0);
+      if (gwl_get32(p + 8) != gwl_tables_hash()) return nack(seq, type, GWL_NACK_PROFILE, 0);
+      const uint8_t r = gws_upload_begin(gwl_get32(p), gwl_get16(p + 4), gwl_get16(p + 6));
+      if (r) return nack(seq, type, r, GWL_EE_MAX_STEPS);
+      return ack_status(seq, type);
+    }
+    case GWL_T_PLAN_CHUNK: {
+      if (len < 2 || (len & 1)) return nack(seq, type, GWL_NACK_BAD_LENGTH, len);
+      if (moving) return nack(seq, type, GWL_NACK_BUSY, 0);
+      uint16_t next = 0;
+      const uint8_t r = gws_upload_chunk(gwl_get16(p), p + 2, (uint8_t)((len - 2) / 2), &next);
+      if (r) return nack(seq, type, r, next);
+      uint8_t a[3] = {type, (uint8_t)next, (uint8_t)(next >> 8)};
+      send(seq, GWL_T_ACK, a, sizeof a, true);
+      return;
+    }
+    case GWL_T_PLAN_END: {
+      if (moving) return nack(seq, type, GWL_NACK_BUSY, 0);
+      uint16_t detail = 0;
+      const uint8_t r = gws_upload_end(&detail);
+      if (r) return nack(seq, type, r, detail);
+      const GwProgress &pr = gws_progress();
+      done_calls = 0;
+      run_id = pr.run_id;
+      state = GWL_ST_IDLE;
+      Serial.print(F("plan received: "));
+      Serial.print(gws_plan().n_steps);
+      Serial.print(F(" steps, "));
+      Serial.print(gws_plan().total_calls);
+      Serial.println(F(" calls"));
+      return ack_status(seq, type);
+    }
+    case GWL_T_RUN:
+    case GWL_T_RESUME: {
+      if (len != GWL_RUN_ARGS_BYTES) return nack(seq, type, GWL_NACK_BAD_LENGTH, len);
+      if (gwl_get16(p) != gws_plan().crc) return nack(seq, type, GWL_NACK_WRONG_PLAN, gws_plan().crc);
+      const uint16_t rid = gwl_get16(p + 2);
+      if (state == GWL_ST_RUNNING && rid == run_id) return ack_status(seq, type);  // already walking it
+      if (!can_walk()) return nack(seq, type, state == GWL_ST_FAULT ? GWL_NACK_FAULT : GWL_NACK_BUSY, 0);
+      if (type == GWL_T_RUN) {
+        // the same run again (its answer was lost, or the robot was reset since): never from step 1 twice
+        if (rid != 0 && rid == run_id && gws_progress().pos != GWL_NOT_STARTED) return ack_status(seq, type);
+        start_walk(0, rid);
+      } else {
+        if (!resumable()) return nack(seq, type, GWL_NACK_NOTHING_TO_RESUME, 0);
+        start_walk(done_calls, rid);
+      }
+      return ack_status(seq, type);
+    }
+    case GWL_T_PAUSE:
+      if (state == GWL_ST_RUNNING) pause_req = true;
+      return ack_status(seq, type);
+    case GWL_T_STOP:
+      if (moving) stop_req = true;
+      return ack_status(seq, type);
+    default:
+      return nack(seq, type, GWL_NACK_UNKNOWN_TYPE, type);
+  }
+}
+
+bool motion_cmd(char c, uint8_t *prim) {
+  switch (c) {
+    case 'f': *prim = GW_PRIM_FORWARD; return true;
+    case 'b': *prim = GW_PRIM_REVERSE; return true;
+    case 'l': *prim = GW_PRIM_TURN_LEFT; return true;
+    case 'r': *prim = GW_PRIM_TURN_RIGHT; return true;
+  }
+  return false;
+}
+
+void busy_error() { Serial.println(F("error: busy (walking: stop first)")); }
+
+}  // namespace
+
+bool gw_session_line(const char *ln) {
+  auto_start = false;
+  if (!strcmp(ln, "help")) {
+    Serial.println(F("help: status | start | stop (s) | pause | resume | f N | b N | l N | r N "
+                     "(N calls forward, back, left, right)"));
+  } else if (!strcmp(ln, "status")) {
+    print_status();
+  } else if (!strcmp(ln, "stop") || !strcmp(ln, "s")) {
+    if (state == GWL_ST_RUNNING || state == GWL_ST_MOVING) stop_req = true;
+    else Serial.println(F("ok stop (not moving)"));
+  } else if (!strcmp(ln, "pause")) {
+    if (state == GWL_ST_RUNNING) pause_req = true;
+    else Serial.println(F("ok pause (not walking)"));
+  } else if (!strcmp(ln, "start")) {
+    if (!can_walk()) return busy_error(), true;
+    start_walk(0, 0);
+  } else if (!strcmp(ln, "resume")) {
+    if (!can_walk()) return busy_error(), true;
+    if (!resumable()) return Serial.println(F("error: nothing to resume")), true;
+    start_walk(done_calls, run_id);
+  } else {
+    uint8_t prim;
+    if (!motion_cmd(ln[0], &prim) || ln[1] != ' ') return false;
+    uint32_t n = 0;
+    const char *d = ln + 2;
+    while (*d >= '0' && *d <= '9' && n <= GWL_MAX_COUNT) n = n * 10 + (uint32_t)(*d++ - '0');
+    if (d == ln + 2 || *d || n < 1 || n > GWL_MAX_COUNT) {
+      Serial.print(F("error: "));
+      Serial.print(ln[0]);
+      Serial.print(F(" wants a call count 1.."));
+      Serial.println(GWL_MAX_COUNT);
+      return true;
+    }
+    if (!can_walk()) return busy_error(), true;
+    start_manual(ln[0], prim, (uint16_t)n);
+  }
+  return true;
+}
+
+bool gw_session_stop_asked() { return stop_req; }
+
+void gw_session_pose_written(const uint16_t counts[GW_NJ]) {
+  memcpy(held, counts, sizeof held);
+  have_held = true;
+}
+
+void gw_session_service() {
+  while (Serial.available() > 0) {
+    const uint8_t c = (uint8_t)Serial.read();
+    last_byte_ms = millis();
+    const uint8_t r = parser.feed(c);
+    if (r == GWL_FRAME) {
+      line_len = 0;
+      line_bad = false;
+      handle_frame();
+      continue;
+    }
+    if (r == GWL_HELD) {
+      if (line_len) line_bad = true;  // a frame inside a typed line: that line is not a command
+      continue;
+    }
+    // the line reader (bounded; a line with any byte that is not printable ASCII is ignored)
+    if (c == '\n' || c == '\r') {
+      if (line_len && !line_bad) {
+        line[line_len] = 0;
+        if (!gw_session_line(line)) {
+          Serial.print(F("error: unknown command '"));
+          Serial.print(line);
+          Serial.println(F("' (help lists the commands)"));
+        }
+      }
+      line_len = 0;
+      line_bad = false;
+    } else if (c >= 0x20 && c < 0x7F && line_len < sizeof(line) - 1) {
+      line[line_len++] = (char)c;
+    } else {
+      line_bad = true;
+    }
+  }
+  // a frame that stalls is given up (the host sends it again)
+  if (parser.busy() && gw_elapsed(millis(), last_byte_ms) > 100) parser.reset();
+}
+
+void gw_session_begin(GwRunnerIo &board, GwMover &mover, bool power_on) {
+  io = &board;
+  mv = &mover;
+  const uint8_t err = gws_begin();
+  const GwPlanInfo &pl = gws_plan();
+  const GwProgress &pr = gws_progress();
+  run_id = pr.run_id;
+  if (pr.pos == GWL_NOT_STARTED) {
+    state = GWL_ST_IDLE;
+    done_calls = 0;
+  } else {
+    done_calls = pr.pos;
+    state = pr.pos >= pl.total_calls ? GWL_ST_DONE : GWL_ST_UNFINISHED;
+  }
+  Serial.println(F("ready"));
+  if (err) {
+    Serial.println(F("error: the compiled-in plan has an unknown primitive, a zero count or too many calls"));
+    state = GWL_ST_FAULT;
+    return;
+  }
+  if (state == GWL_ST_UNFINISHED) print_where(F("unfinished (resume or start)"));
+  boot_ms = millis();
+#if GW_START_DELAY_MS >= 0
+  auto_start = power_on && state != GWL_ST_UNFINISHED;
+#else
+  (void)power_on;
+#endif
+}
+
+void gw_session_loop() {
+  gw_session_service();
+#if GW_START_DELAY_MS >= 0
+  if (auto_start && gw_reached(millis(), boot_ms, (uint32_t)GW_START_DELAY_MS)) start_walk(0, 0);
+#endif
+  if (state == GWL_ST_RUNNING) walk_one();
+  else if (state == GWL_ST_MOVING) move_one();
+  else idle();
+}
