@@ -3,6 +3,7 @@
 #   make PLAN_DIR=DIR_WITH_dataArray.h [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=3000]
 #   make size        flash and SRAM use of the built ELF
 #   make host        the motion core built with the host g++ (build/host/gw_host)
+#   make link-host   the link frames and EEPROM store with the host g++ (build/host/gw_link_host)
 #   make harness     the simavr harness (build/gw_sim)
 #   make test        toolchain check + build + host tests + simavr check (pytest tests/firmware)
 #   make flash PORT=/dev/ttyACM0
@@ -57,7 +58,7 @@ SK_OBJ   := $(BUILD)/sketch/$(SKETCH).ino.o $(patsubst $(SKDIR)/%.cpp,$(BUILD)/s
 ELF := $(BUILD)/$(SKETCH).elf
 HEX := $(BUILD)/$(SKETCH).hex
 
-.PHONY: all size host harness test clean flash flash-cmd check-toolchain profile toolchain
+.PHONY: all size host link-host harness test clean flash flash-cmd check-toolchain profile toolchain
 .DELETE_ON_ERROR:
 
 all: $(HEX)
@@ -114,6 +115,14 @@ $(BUILD)/host/gw_host: $(HOST_SRCS) $(HDR_DEPS)
 	$(HOST_CXX) -std=c++11 -O1 -g -Wall -Wextra -Ihost -I$(SKDIR) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) \
 	  $(HOST_SRCS) -o $@ -lm
 host: $(BUILD)/host/gw_host
+
+# the link's frame parser and EEPROM store on the host (tests/link)
+LINK_HOST_SRCS := $(SKDIR)/gw_link.cpp $(SKDIR)/gw_store.cpp $(SKDIR)/gw_motion.cpp $(SKDIR)/gw_runner.cpp host/gw_link_host.cpp
+$(BUILD)/host/gw_link_host: $(LINK_HOST_SRCS) $(HDR_DEPS)
+	@mkdir -p $(dir $@)
+	$(HOST_CXX) -std=c++11 -O1 -g -Wall -Wextra -Ihost -I$(SKDIR) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) \
+	  $(LINK_HOST_SRCS) -o $@ -lm
+link-host: $(BUILD)/host/gw_link_host
 
 # --- simavr harness ---
 $(BUILD)/gw_sim: harness/gw_sim.c

@@ -73,7 +73,8 @@ typedef struct {
 
 static pca_t pca;
 
-static double now_ms(void) { return (double)avr->cycle * 1000.0 / (double)F_CPU_HZ; }
+static uint64_t cycle_base;  /* cycles before the last MCU reset (simavr restarts its count at a reset) */
+static double now_ms(void) { return (double)(cycle_base + avr->cycle) * 1000.0 / (double)F_CPU_HZ; }
 
 static void pca_reply_ack(int ack)
 {
@@ -310,12 +311,22 @@ static int open_pty(void)
 static double reset_at[MAX_RESETS];
 static int nresets;
 
-static avr_cycle_count_t reset_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+static int next_reset;
+
+static void uart_setup(void);
+static void schedule_sends(void);
+
+/* The reset pin: registers and I/O reset, SRAM (.noinit) and EEPROM kept, timers cleared; called from the
+   run loop, never from inside a simavr callback. */
+static void do_reset(void)
 {
-    (void)when; (void)param;
-    avr_reset(a);  /* the reset pin: registers and I/O reset, EEPROM kept */
+    uint64_t before = avr->cycle;
+    avr_reset(avr);
+    cycle_base += before - avr->cycle;
     resets_done++;
-    return 0;
+    uart_setup();
+    schedule_sends();
+    if (pty_fd >= 0) avr_cycle_timer_register(avr, F_CPU_HZ / 11520, pty_timer, NULL);
 }
 
 static void eeprom_io(const char *path, int save)
@@ -336,6 +347,25 @@ static void eeprom_io(const char *path, int save)
     if (n != sizeof buf) { fprintf(stderr, "gw_sim: %s is not a 1024-byte EEPROM image\n", path); exit(2); }
     d.ee = buf;
     avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d);
+}
+
+static void uart_setup(void)
+{
+    uint32_t flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+}
+
+/* (re)arms the typed inputs not yet sent, at their absolute simulated times */
+static void schedule_sends(void)
+{
+    for (int i = 0; i < nsends; i++) {
+        if (sends[i].pos >= strlen(sends[i].text)) continue;
+        double rel = sends[i].at_ms - now_ms();
+        avr_cycle_count_t at = rel > 0 ? (avr_cycle_count_t)(rel * (F_CPU_HZ / 1000)) : 1;
+        avr_cycle_timer_register(avr, at < 1 ? 1 : at, send_timer, &sends[i]);
+    }
 }
 
 /* ---------------- run ---------------- */
@@ -456,24 +486,17 @@ int main(int argc, char **argv)
     avr_connect_irq(pca.irq + TWI_IRQ_INPUT, avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), TWI_IRQ_INPUT));
     avr_connect_irq(avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), TWI_IRQ_OUTPUT), pca.irq + TWI_IRQ_OUTPUT);
 
-    uint32_t flags = 0;
-    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
-    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    uart_setup();
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_out_hook, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), uart_xon_hook, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart_xoff_hook, NULL);
-    for (int i = 0; i < nsends; i++) {
-        avr_cycle_count_t at = (avr_cycle_count_t)(sends[i].at_ms * (F_CPU_HZ / 1000));
-        if (at < 1) at = 1;
-        avr_cycle_timer_register(avr, at, send_timer, &sends[i]);
-    }
+    schedule_sends();
 
     if (eeprom_path) eeprom_io(eeprom_path, 0);
-    for (int i = 0; i < nresets; i++) {
-        avr_cycle_count_t at = (avr_cycle_count_t)(reset_at[i] * (F_CPU_HZ / 1000));
-        avr_cycle_timer_register(avr, at < 1 ? 1 : at, reset_timer, NULL);
-    }
+    for (int i = 1; i < nresets; i++)  /* in time order */
+        for (int j = i; j > 0 && reset_at[j] < reset_at[j - 1]; j--) {
+            double t = reset_at[j]; reset_at[j] = reset_at[j - 1]; reset_at[j - 1] = t;
+        }
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     signal(SIGPIPE, SIG_IGN);
@@ -487,10 +510,16 @@ int main(int argc, char **argv)
     clock_gettime(CLOCK_MONOTONIC, &w0);
     avr_cycle_count_t limit = (avr_cycle_count_t)(limit_ms * (F_CPU_HZ / 1000));
     int state = cpu_Running;
+    uint64_t reset_cycle = nresets ? (uint64_t)(reset_at[0] * (F_CPU_HZ / 1000)) : UINT64_MAX;
     while (1) {
         state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) break;
-        if (avr->cycle >= limit) break;
+        if (cycle_base + avr->cycle >= limit) break;
+        if (next_reset < nresets && cycle_base + avr->cycle >= reset_cycle) {
+            next_reset++;
+            do_reset();
+            reset_cycle = next_reset < nresets ? (uint64_t)(reset_at[next_reset] * (F_CPU_HZ / 1000)) : UINT64_MAX;
+        }
         if (end_at_ms >= 0 && now_ms() >= end_at_ms) { state = cpu_Done; break; }
         if (stop_flag) break;
     }

@@ -181,7 +181,12 @@ class FrameReader:
                     continue
                 need = n + FRAME_OVERHEAD
                 if len(self.buf) < need:
-                    break
+                    k = self._later_frame()
+                    if k is None:
+                        break
+                    self.bad_frames += 1  # a damaged length hid a whole good frame: that one counts
+                    del self.buf[:k]
+                    continue
                 body = bytes(self.buf[1:need - 2])
                 if crc16(body) == (self.buf[need - 2] << 8 | self.buf[need - 1]):
                     out.append(Frame(body[1], body[2], body[3:]))
@@ -197,6 +202,17 @@ class FrameReader:
             elif len(self.text) < self.max_line:
                 self.text.append(b if b < 0x80 else 0x3F)
         return out
+
+    def _later_frame(self) -> int | None:
+        """The start of a complete, good frame after the first byte, if the buffer holds one."""
+        k = self.buf.find(SOF, 1)
+        while k > 0:
+            if k + 1 < len(self.buf) and self.buf[k + 1] <= MAX_PAYLOAD:
+                end = k + self.buf[k + 1] + FRAME_OVERHEAD
+                if end <= len(self.buf) and crc16(bytes(self.buf[k + 1:end - 2])) == (self.buf[end - 2] << 8 | self.buf[end - 1]):
+                    return k
+            k = self.buf.find(SOF, k + 1)
+        return None
 
 
 # --- plans ---
@@ -266,6 +282,30 @@ def firmware_version() -> tuple[int, int, int]:
 
     parts = [int(p) for p in __version__.split(".")[:3] if p.isdigit()]
     return tuple((parts + [0, 0, 0])[:3])  # type: ignore[return-value]
+
+
+def eeprom_image(words: list[int], plan_id: int, slot: int = 0, gen: int = 1,
+                 progress: tuple[int, int] | None = None) -> bytes:
+    """The 1 KB EEPROM of a robot holding plan `words` in `slot` (erased bytes 0xFF elsewhere), with an
+    optional progress record (calls done, run id): the layout as the firmware writes it (docs/protocol.md)."""
+    e = EEPROM
+    if not 1 <= len(words) <= e.max_steps:
+        raise ValueError(f"a plan of {len(words)} steps does not fit a slot ({e.max_steps})")
+    img = bytearray(b"\xff" * e.size)
+    calls = sum(w & MAX_COUNT for w in words)
+    crc = plan_crc(words)
+    head = struct.pack("<BBBBHHIH", e.slot_magic, e.layout_version, gen & 0xFF, 0, len(words), crc,
+                       plan_id, calls)
+    head += struct.pack("<H", crc16(head))
+    a = e.slot_addr[slot]
+    img[a:a + len(head)] = head
+    steps = struct.pack(f"<{len(words)}H", *words)
+    img[a + e.slot_header_bytes:a + e.slot_header_bytes + len(steps)] = steps
+    if progress is not None:
+        rec = struct.pack("<BHHHB", 0, progress[0], progress[1], crc, 0)
+        rec += struct.pack("<H", crc16(rec))
+        img[e.ring_addr:e.ring_addr + e.record_bytes] = rec
+    return bytes(img)
 
 
 # --- the C header ---
