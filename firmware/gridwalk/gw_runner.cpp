@@ -9,6 +9,11 @@ static_assert(GW_PLAN_LEN >= 1, "dataArray.h: the motion plan is empty");
 static_assert(sizeof(gw_plan_prim) / sizeof(gw_plan_prim[0]) == GW_PLAN_LEN, "gw_plan_prim size != GW_PLAN_LEN");
 static_assert(sizeof(gw_plan_count) / sizeof(gw_plan_count[0]) == GW_PLAN_LEN, "gw_plan_count size != GW_PLAN_LEN");
 static_assert(GW_PRIM_COUNT == GWR_PRIM_COUNT, "dataArray.h and gw_profile.h disagree on the primitives");
+// A plan step may stand still (calibration plans): the stand gait's code, right after the primitives.
+#ifndef GW_PLAN_CODE_STAND
+#define GW_PLAN_CODE_STAND GW_PRIM_COUNT
+#endif
+static_assert(GW_PLAN_CODE_STAND == GWR_GAIT_STAND, "dataArray.h and gw_profile.h disagree on the stand code");
 static_assert(GW_N_JOINTS == GW_NJ, "gw_profile.h: not a 12-servo robot");
 
 uint16_t gw_plan_len() { return GW_PLAN_LEN; }
@@ -17,7 +22,7 @@ uint16_t gw_plan_count_at(uint16_t i) { return i < GW_PLAN_LEN ? gwr_read_u16(&g
 
 uint8_t gw_plan_check(uint16_t *bad_step) {
   for (uint16_t i = 0; i < GW_PLAN_LEN; i++) {
-    if (gw_plan_prim_at(i) >= GW_PRIM_COUNT || gw_plan_count_at(i) == 0) {
+    if (gw_plan_prim_at(i) > GW_PLAN_CODE_STAND || gw_plan_count_at(i) == 0) {
       if (bad_step) *bad_step = i;
       return GW_RUN_BAD_PLAN;
     }

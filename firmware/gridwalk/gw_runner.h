@@ -15,7 +15,7 @@ class GwRunnerIo : public GwPlatform {
 
 enum GwRunError {
   GW_RUN_OK = 0,
-  GW_RUN_BAD_PLAN = 0x80  // a primitive code outside 0..GW_PRIM_COUNT-1 or a zero count
+  GW_RUN_BAD_PLAN = 0x80  // a step code outside 0..GW_PLAN_CODE_STAND or a zero count
 };
 
 // 0 if every step of the plan names a known primitive with count >= 1.

@@ -40,6 +40,9 @@ RUN_FLAGS = (
     ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
     ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
     ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
+    ("--counts", "counts", "calls per cell and turn: fixed, diffused (error diffusion) or auto (default: "
+                           "diffused for a calibrated profile in heading mode, else fixed)"),
+    ("--cell-cm", "cell_cm", "the floor's cell size in cm (default: the profile's)"),
     ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
 )
 
@@ -186,10 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
     batch.set_defaults(func=cmd_batch)
 
     from gridwalk import firmware
+    from gridwalk.calibrate import cli as calibrate_cli
     from gridwalk.robot import cli as robot_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
+    calibrate_cli.register(sub)
     return p
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from gridwalk.errors import UserError
 from gridwalk.files import read_toml
 from gridwalk.learn.qlearning import INITS, TIES, QLearningConfig
-from gridwalk.motion import CLOCKWISE, MODES
+from gridwalk.motion import CLOCKWISE, COUNTS, MODES
 
 EPISODE_KINDS = ("block", "try")
 AUTO = "auto"
@@ -42,6 +42,8 @@ class RunConfig:
     motion: str = "heading"
     heading: str = "Down"
     forward_multiplier: int | str = "profile"  # forward-creep calls per cell; "profile" = the robot's value
+    counts: str = AUTO  # calls per cell and turn: fixed, diffused (error diffusion), auto = diffused if calibrated
+    cell_cm: float | str = "profile"  # the floor's cell size, cm; "profile" = the robot profile's
     profile: str | None = None  # robot profile TOML (default: the paper's quadruped)
 
 
@@ -120,6 +122,9 @@ def validate(cfg: RunConfig) -> RunConfig:
         motion=_choice("motion", c.motion, MODES),
         heading=_choice("heading", c.heading, CLOCKWISE),
         forward_multiplier=_auto_or_int("forward_multiplier", c.forward_multiplier, 1, 10_000, word="profile"),
+        counts=_choice("counts", c.counts, (AUTO, *COUNTS)),
+        cell_cm=("profile" if isinstance(c.cell_cm, str) and c.cell_cm.strip() == "profile"
+                 else _float("cell_cm", c.cell_cm, 0.0, 100_000.0, lo_open=True)),
     )
 
 

@@ -4,6 +4,7 @@ UserError before anything is written); `write` puts the result into the run fold
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import shutil
@@ -20,7 +21,7 @@ from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
 from gridwalk.learn.exact import value_iteration
 from gridwalk.learn.qlearning import QLearningConfig
-from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion
+from gridwalk.motion import MODES, MotionStep, PerCall, call_totals, end_point_error, plan_motion, whole_calls
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.route import table1_coords
 from gridwalk.runs import atomic_dir
@@ -40,6 +41,10 @@ class RunResult:
     forward_multiplier: int
     turn_calls: tuple[int, int]
     q_optimal: np.ndarray | None
+    counts: str = "fixed"  # fixed or diffused, as resolved
+    cell_mm: float = 455.0
+    per_call: PerCall | None = None  # the profile's measured per-call figures, if calibrated
+    end_point: dict | None = None  # predicted end-point error of the plan (needs per_call)
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
@@ -66,8 +71,25 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
     grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
     profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
     profile = load_profile(str(profile_path))
-    multiplier = profile.forward_multiplier if cfg.forward_multiplier == "profile" else int(cfg.forward_multiplier)
+    per_call = per_call_figures(profile)
+    cell_mm = profile.cell_size_mm if cfg.cell_cm == "profile" else 10.0 * float(cfg.cell_cm)
+    if cfg.forward_multiplier != "profile":
+        multiplier = int(cfg.forward_multiplier)
+    elif cfg.cell_cm == "profile":
+        multiplier = profile.forward_multiplier
+    elif per_call is not None:  # another floor: the measured travel per call gives its multiplier
+        multiplier = whole_calls(cell_mm / per_call.forward_mm)
+    else:  # uncalibrated: scale the profile's multiplier with the cell
+        multiplier = whole_calls(profile.forward_multiplier * cell_mm / profile.cell_size_mm)
     turn_calls = tuple(profile.turn_calls_per_90)
+    counts = cfg.counts
+    if counts == AUTO:
+        counts = "diffused" if per_call is not None and cfg.motion == "heading" else "fixed"
+    elif counts == "diffused" and per_call is None:
+        raise UserError(f"counts diffused: robot profile {profile_path} has no measured per-call figures "
+                        "(make a calibrated one with `gridwalk calibrate fit`)")
+    elif counts == "diffused" and cfg.motion != "heading":
+        raise UserError("counts diffused: works in heading mode only (paper mode keeps the authors' counts)")
     learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt)
     if not learned.ok:
         a = learned.attempts[-1]
@@ -79,11 +101,24 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
         )
     gait_seconds = {p: gait_duration_s(profile, p) for p in PRIMITIVES}
     plans = {m: plan_motion(learned.route.actions, forward_multiplier=multiplier, turn_calls=turn_calls, mode=m,
-                            heading=cfg.heading) for m in MODES}
+                            heading=cfg.heading, counts=counts if m == cfg.motion else "fixed",
+                            per_call=per_call, cell_mm=cell_mm) for m in MODES}
     estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
     q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
+    end_point = None
+    if per_call is not None:
+        end_point = end_point_error(plans[cfg.motion], learned.route.cells, per_call, cell_mm, cfg.heading)
     return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
-                     multiplier, turn_calls, q_opt)
+                     multiplier, turn_calls, q_opt, counts, cell_mm, per_call, end_point)
+
+
+def per_call_figures(profile) -> PerCall | None:
+    """The profile's measured per-call figures as the motion planner takes them (None if not calibrated)."""
+    m = profile.measured
+    if m is None:
+        return None
+    return PerCall(m.forward_mm_per_call, m.turn_left_deg_per_call, m.turn_right_deg_per_call,
+                   m.lateral_mm_per_call)
 
 
 def plan_json(res: RunResult) -> dict:
@@ -102,6 +137,7 @@ def plan_json(res: RunResult) -> dict:
         }
     return {
         "gridwalk": __version__,
+        "kind": "route",  # a learned route; `gridwalk calibrate plan` writes "calibration" plans (no route)
         "map": list(grid.rows),
         "rows": grid.shape[0],
         "cols": grid.shape[1],
@@ -132,6 +168,11 @@ def plan_json(res: RunResult) -> dict:
         "heading": res.cfg.heading,
         "forward_multiplier": res.forward_multiplier,
         "turn_calls_per_90": {"left": res.turn_calls[0], "right": res.turn_calls[1]},
+        "counts": res.counts,
+        "cell_mm": res.cell_mm,
+        "per_call": None if res.per_call is None else dataclasses.asdict(res.per_call),
+        # Dead reckoning of this plan from the measured per-call figures (null for an uncalibrated profile).
+        "predicted_end_point_error": res.end_point,
         "motion": [s.as_dict() for s in res.steps],
         "motion_calls": call_totals(res.steps),
         "gait_seconds": res.gait_seconds,

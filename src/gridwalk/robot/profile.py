@@ -91,6 +91,18 @@ class GaitParams:
 
 
 @dataclass(frozen=True)
+class Measured:
+    """Per-call figures measured on the real floor ([calibration], written by `gridwalk calibrate fit`)."""
+
+    forward_mm_per_call: float
+    turn_left_deg_per_call: float
+    turn_right_deg_per_call: float
+    lateral_mm_per_call: float = 0.0
+    measured_on: str = ""  # ISO date of the measurement
+    sources: tuple[tuple[str, str], ...] = ()  # (field, source) as written in the profile
+
+
+@dataclass(frozen=True)
 class RobotProfile:
     name: str
     description: str
@@ -102,6 +114,7 @@ class RobotProfile:
     forward_multiplier: int
     cell_size_mm: float
     source: str = ""  # the file it came from, for messages
+    measured: Measured | None = None  # None: not calibrated on a floor (fixed counts only)
 
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
@@ -158,6 +171,31 @@ class _Reader:
         if not isinstance(v, str):
             raise self.fail(key, f"must be a string, got {v!r}")
         return v
+
+    def sourced(self, key: str, *, lo=None, hi=None, lo_open=False) -> tuple[float, str] | None:
+        """An optional number, plain or as `{ value = x, range = [lo, hi], source = "..." }`; (value, source)."""
+        if key not in self.t:
+            self.used.add(key)
+            return None
+        v = self.raw(key)
+        source = ""
+        if isinstance(v, dict):
+            extra = sorted(set(v) - {"value", "range", "source"})
+            if extra or "value" not in v:
+                raise self.fail(key, f"must be a number or {{ value, range, source }}, got {v!r}")
+            source = v.get("source", "")
+            rng = v.get("range")
+            if not isinstance(source, str):
+                raise self.fail(key, f"source must be a string, got {source!r}")
+            if rng is not None and not (isinstance(rng, list) and len(rng) == 2 and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in rng)
+                    and rng[0] <= v["value"] <= rng[1]):
+                raise self.fail(key, f"range must be [lo, hi] around the value, got {rng!r}")
+            v = v["value"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.fail(key, f"must be a number, got {v!r}")
+        _range(self, key, v, lo, hi, lo_open)
+        return float(v), source
 
     def vector(self, key: str, kind: type, *, default=None) -> tuple:
         v = self.raw(key, default)
@@ -287,16 +325,42 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     turn = (c.integer("turn_calls_per_90_left", lo=1, hi=1000), c.integer("turn_calls_per_90_right", lo=1, hi=1000))
     forward_multiplier = c.integer("forward_multiplier", lo=1, hi=1000)
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
+    measured = _measured(c)
     c.done()
     top.done()
 
     profile = RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier,
-                           cell_size_mm, where)
+                           cell_size_mm, where, measured)
     # Every gait must be inside the workspace and servo limits: say which parameter breaks it.
     from gridwalk.robot.gaits import check_gaits
 
     check_gaits(profile)
     return profile
+
+
+MEASURED_FIELDS = ("forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call")
+
+
+def _measured(c: _Reader) -> Measured | None:
+    """The measured per-call figures of [calibration]: all three or none (the lateral drift is optional)."""
+    got = {k: c.sourced(k, lo=0, lo_open=True) for k in MEASURED_FIELDS}
+    lateral = c.sourced("lateral_mm_per_call")
+    date = c.raw("measured_on", default="")
+    if not isinstance(date, str):
+        date = date.isoformat() if hasattr(date, "isoformat") else date
+    if not isinstance(date, str):
+        raise c.fail("measured_on", f"must be a date, got {date!r}")
+    present = [k for k, v in got.items() if v is not None]
+    if not present:
+        if lateral is not None or date:
+            raise c.fail("forward_mm_per_call", "is missing (measured figures come as a set)")
+        return None
+    if len(present) < len(MEASURED_FIELDS):
+        missing = next(k for k in MEASURED_FIELDS if got[k] is None)
+        raise c.fail(missing, "is missing (measured figures come as a set)")
+    sources = tuple((k, v[1]) for k, v in got.items()) + ((("lateral_mm_per_call", lateral[1]),) if lateral else ())
+    return Measured(got["forward_mm_per_call"][0], got["turn_left_deg_per_call"][0],
+                    got["turn_right_deg_per_call"][0], lateral[0] if lateral else 0.0, date, sources)
 
 
 def load_profile(path: str | Path | None = None) -> RobotProfile:

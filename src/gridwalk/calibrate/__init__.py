@@ -1,0 +1,11 @@
+"""Calibration: from one short measured run on the real floor to a calibrated robot profile.
+
+- `runplan`: the calibration run (forward x N, stand, turn left x K, stand, turn right x K) as a run folder
+  whose plan has no map route;
+- `fit`: the measured distances and angles -> per-call figures, whole call counts, residuals, and a calibrated
+  copy of the profile;
+- `trials`: a table of real trials in the paper's Fig. 6 form -> a recommended multiplier with its confidence
+  (exact binomial intervals, and a distance model when end-point errors were measured).
+
+The CLI is `gridwalk calibrate plan|fit|trials` (`gridwalk.calibrate.cli`).
+"""

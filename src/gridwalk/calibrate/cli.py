@@ -1,0 +1,155 @@
+"""`gridwalk calibrate plan|fit|trials`: one measured run on the real floor -> a calibrated robot profile."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+from gridwalk.errors import UserError
+
+
+def _profile_path(arg: str | None) -> Path:
+    from gridwalk.robot import DEFAULT_PROFILE
+
+    return Path(arg) if arg else Path(DEFAULT_PROFILE)
+
+
+def _cmd_plan(args) -> int:
+    from gridwalk.calibrate.runplan import calibration_plan, write_calibration_run
+    from gridwalk.robot import load_profile
+    from gridwalk.runs import check_out_dir
+
+    check_out_dir(args.out)
+    prof_path = _profile_path(args.profile)
+    profile = load_profile(prof_path)
+    plan = calibration_plan(profile, args.forward, args.turns, args.stand_s)
+    write_calibration_run(args.out, prof_path, plan)
+    c = plan["calibration"]
+    print(f"calibration plan: forward x{c['forward_calls']}, stand {c['stand_seconds']:g} s, turn left "
+          f"x{c['turn_calls']}, stand {c['stand_seconds']:g} s, turn right x{c['turn_calls']} "
+          f"({plan['estimated_robot_seconds']:.1f} s of robot time)")
+    for i, line in enumerate(c["measure"], 1):
+        print(f"  {i}. {line}")
+    print(f"wrote {args.out}/ (plan.json, dataArray.h, robot.toml, config.toml); next: "
+          f"gridwalk firmware build {args.out} && gridwalk firmware flash {args.out} --port PORT")
+    return 0
+
+
+def _route_of(plan_arg: str | None):
+    """(actions, cells, heading, label) of --plan (a run folder or its plan.json), or the paper route."""
+    from gridwalk.calibrate.fit import PAPER_ROUTE, route_cells
+
+    if plan_arg is None:
+        return list(PAPER_ROUTE), route_cells(PAPER_ROUTE), "Down"
+    from gridwalk.files import read_text
+
+    p = Path(plan_arg)
+    if p.is_dir():
+        p = p / "plan.json"
+    try:
+        plan = json.loads(read_text(p, f"plan {p}"))
+    except json.JSONDecodeError as e:
+        raise UserError(f"plan {p}: not valid JSON ({e.msg}, line {e.lineno})") from None
+    if not isinstance(plan, dict):
+        raise UserError(f"plan {p}: not a gridwalk plan.json")
+    if plan.get("kind") == "calibration":
+        raise UserError(f"plan {p}: a calibration plan has no route to predict; give a run's plan")
+    ids, cells, heading = plan.get("action_ids"), plan.get("cells"), plan.get("heading", "Down")
+    ok = (isinstance(ids, list) and ids and all(isinstance(a, int) and 0 <= a <= 3 for a in ids)
+          and isinstance(cells, list) and len(cells) == len(ids) + 1
+          and all(isinstance(c, list) and len(c) == 2 and all(isinstance(x, int) for x in c) for c in cells)
+          and heading in ("Up", "Down", "Left", "Right"))
+    if not ok:
+        raise UserError(f"plan {p}: no route (action_ids, cells, heading) in it")
+    return ids, [tuple(c) for c in cells], heading
+
+
+def _cmd_fit(args) -> int:
+    from gridwalk.calibrate import fit as fitmod
+    from gridwalk.files import read_text
+    from gridwalk.robot import load_profile, parse_profile
+
+    prof_path = _profile_path(args.profile)
+    out = Path(args.out)
+    fitmod.check_out(prof_path, out)
+    profile = load_profile(prof_path)
+    m = fitmod.Measurements(args.forward_cm, args.forward_calls, args.left_deg, args.left_calls, args.right_deg,
+                            args.right_calls, args.lateral_cm, args.resolution_cm, args.resolution_deg,
+                            args.date or "").checked()
+    if args.cell_cm is not None and not (math.isfinite(args.cell_cm) and args.cell_cm > 0):
+        raise UserError(f"--cell-cm: {args.cell_cm!r} is not a positive number")
+    cell_mm = profile.cell_size_mm if args.cell_cm is None else 10.0 * args.cell_cm
+    actions, cells, heading = _route_of(args.plan)
+    f = fitmod.fit(m, cell_mm, actions, heading, cells)
+    text = fitmod.calibrated_profile_text(read_text(prof_path, f"robot profile {prof_path}"), f, prof_path.name)
+    parse_profile(tomllib.loads(text), str(out))  # the copy must load as the robot's profile
+    for line in fitmod.describe(f):
+        print(line)
+    fitmod.write_text_atomic(out, text)
+    print(f"wrote {out} (forward_multiplier {f.multiplier}, turn calls per 90 deg {f.turn_calls[0]} left / "
+          f"{f.turn_calls[1]} right, measured per-call figures in [calibration]); use it with "
+          f"gridwalk run ... --profile {out}")
+    if args.json:
+        print(json.dumps(f.as_dict(), indent=2))
+    return 0
+
+
+def _cmd_trials(args) -> int:
+    from gridwalk.calibrate.trials import describe, read_trials, summarise
+
+    if not (math.isfinite(args.cell_cm) and args.cell_cm > 0):
+        raise UserError(f"--cell-cm: {args.cell_cm!r} is not a positive number")
+    s = summarise(read_trials(args.file), cell_cm=args.cell_cm)
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        for line in describe(s):
+            print(line)
+    return 0
+
+
+def register(subparsers) -> None:
+    cal = subparsers.add_parser("calibrate", help="calibration: a measured run -> forward multiplier, turn calls")
+    sub = cal.add_subparsers(dest="calibrate_command", metavar="SUBCOMMAND")
+
+    p = sub.add_parser("plan", help="write a calibration run folder: forward xN, stand, left xK, stand, right xK")
+    p.add_argument("--out", required=True, metavar="RUN_DIR", help="the run folder to write")
+    p.add_argument("--forward", type=int, default=10, help="forward-creep calls (default 10)")
+    p.add_argument("--turns", type=int, default=10, help="turn calls each way (default 10)")
+    p.add_argument("--stand-s", type=float, default=5.0, help="seconds of standing after each part (default 5)")
+    p.add_argument("--profile", default=None, help="robot profile TOML (default: the paper's quadruped)")
+    p.set_defaults(func=_cmd_plan)
+
+    f = sub.add_parser("fit", help="measured distance and yaw -> a calibrated copy of the profile (--out)")
+    f.add_argument("--forward-cm", type=float, required=True, help="distance walked by the forward calls, cm")
+    f.add_argument("--forward-calls", type=int, required=True, help="number of forward calls measured")
+    f.add_argument("--left-deg", type=float, required=True, help="yaw of the left-turn calls, deg")
+    f.add_argument("--left-calls", type=int, required=True, help="number of left-turn calls measured")
+    f.add_argument("--right-deg", type=float, required=True, help="yaw of the right-turn calls, deg")
+    f.add_argument("--right-calls", type=int, required=True, help="number of right-turn calls measured")
+    f.add_argument("--lateral-cm", type=float, default=0.0, help="sideways drift over the forward calls, cm "
+                   "(+ = to the robot's left; default 0)")
+    f.add_argument("--cell-cm", type=float, default=None, help="cell size of the floor, cm (default: the profile's)")
+    f.add_argument("--resolution-cm", type=float, default=0.5, help="reading resolution of distances (default 0.5)")
+    f.add_argument("--resolution-deg", type=float, default=2.0, help="reading resolution of angles (default 2)")
+    f.add_argument("--date", default=None, help="date of the measurement, YYYY-MM-DD (default today)")
+    f.add_argument("--plan", default=None, metavar="RUN_DIR", help="predict the end-point error of this run's "
+                   "route (a run folder or plan.json; default the paper's route)")
+    f.add_argument("--profile", default=None, help="the robot profile to calibrate (default: the paper's)")
+    f.add_argument("--out", required=True, help="the calibrated profile to write (never the input)")
+    f.add_argument("--json", action="store_true", help="also print the fit as JSON")
+    f.set_defaults(func=_cmd_fit)
+
+    t = sub.add_parser("trials", help="a CSV of real trials (multiplier, trial, reached[, error_cm]) -> "
+                       "the multiplier to use, with its confidence")
+    t.add_argument("file", metavar="FILE.csv")
+    t.add_argument("--cell-cm", type=float, default=45.5, help="cell size for the distance model (default 45.5)")
+    t.add_argument("--json", action="store_true", help="print the summary as JSON")
+    t.set_defaults(func=_cmd_trials)
+
+    def _no_sub(args) -> int:
+        raise UserError("calibrate: choose a command: plan, fit or trials (see gridwalk calibrate --help)")
+
+    cal.set_defaults(func=_no_sub)

@@ -1,0 +1,296 @@
+"""Measured distances and angles of a calibration run -> per-call figures, whole call counts and residuals,
+and the calibrated copy of the robot profile that carries them.
+
+The counts are the nearest whole calls (halves up): calls per cell = cell / (distance per call), calls per
+90 deg = 90 / (yaw per call), each way. With the paper's figures (about 5 cm and 10 deg per call, 45.5 cm
+cells) that is 9 calls per cell and 9 per 90 deg; a left turn of 9 deg per call needs 10 (the authors'
+firmware had 10 left, 9 right). What rounding leaves is the residual: per cell, per turn, and at the end of a
+plan (dead reckoning with the measured figures, fixed and error-diffused counts).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from datetime import date
+from pathlib import Path
+
+from gridwalk.errors import UserError
+from gridwalk.grid import ACTIONS
+from gridwalk.motion import PerCall, end_point_error, plan_motion, whole_calls
+
+# The paper's learned route on its 4x4 map (robot.md): from the top-left cell, facing Down.
+PAPER_ROUTE = (1, 1, 2, 1, 2, 2)  # Down Down Right Down Right Right
+MARK = "# gridwalk calibrated profile:"  # first line of every profile `calibrate fit` writes
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """One calibration run as measured: distance (cm) and yaw magnitudes (deg) over whole numbers of calls."""
+
+    forward_cm: float
+    forward_calls: int
+    left_deg: float
+    left_calls: int
+    right_deg: float
+    right_calls: int
+    lateral_cm: float = 0.0  # sideways drift over the forward calls, + = to the robot's left
+    resolution_cm: float = 0.5  # how finely the distances were read (tape)
+    resolution_deg: float = 2.0  # how finely the angles were read (protractor, marks)
+    on: str = ""  # ISO date of the measurement (default today)
+
+    def checked(self) -> "Measurements":
+        """Refuses zero, negative, non-finite and fractional input, naming the flag."""
+        def pos(name, v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise UserError(f"--{name}: {v!r} is not a positive number")
+
+        def calls(name, v):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise UserError(f"--{name}: {v!r} is not a whole number of calls >= 1")
+
+        pos("forward-cm", self.forward_cm)
+        calls("forward-calls", self.forward_calls)
+        pos("left-deg", self.left_deg)
+        calls("left-calls", self.left_calls)
+        pos("right-deg", self.right_deg)
+        calls("right-calls", self.right_calls)
+        pos("resolution-cm", self.resolution_cm)
+        pos("resolution-deg", self.resolution_deg)
+        if not isinstance(self.lateral_cm, (int, float)) or not math.isfinite(self.lateral_cm):
+            raise UserError(f"--lateral-cm: {self.lateral_cm!r} is not a number")
+        if abs(self.lateral_cm) >= self.forward_cm:
+            raise UserError(f"--lateral-cm: {self.lateral_cm} drifts as far as the robot walked "
+                            f"({self.forward_cm} cm): measure the forward distance along the start heading")
+        if self.on and not re.fullmatch(r"\d{4}-\d{2}-\d{2}", self.on):
+            raise UserError(f"--date: {self.on!r} is not a date YYYY-MM-DD")
+        return self
+
+    @property
+    def per_call(self) -> PerCall:
+        return PerCall(10.0 * self.forward_cm / self.forward_calls, self.left_deg / self.left_calls,
+                       self.right_deg / self.right_calls, 10.0 * self.lateral_cm / self.forward_calls)
+
+
+@dataclass(frozen=True)
+class Fit:
+    m: Measurements
+    per_call: PerCall
+    cell_mm: float
+    calls_per_cell: float  # exact, before rounding
+    multiplier: int
+    calls_per_90: tuple[float, float]  # (left, right), exact
+    turn_calls: tuple[int, int]  # (left, right), whole
+    cell_residual_mm: float  # multiplier * travel per call - cell
+    turn_residual_deg: tuple[float, float]  # calls * yaw per call - 90, (left, right)
+    plan: dict  # end-point errors of a plan: {"route": names, "fixed": {...}, "diffused": {...}}
+
+    def as_dict(self) -> dict:
+        pc = self.per_call
+        return {
+            "per_call": {"forward_mm": pc.forward_mm, "lateral_mm": pc.lateral_mm,
+                         "turn_left_deg": pc.left_deg, "turn_right_deg": pc.right_deg},
+            "cell_mm": self.cell_mm,
+            "calls_per_cell": self.calls_per_cell, "forward_multiplier": self.multiplier,
+            "calls_per_90": {"left": self.calls_per_90[0], "right": self.calls_per_90[1]},
+            "turn_calls_per_90": {"left": self.turn_calls[0], "right": self.turn_calls[1]},
+            "residuals": {"per_cell_mm": self.cell_residual_mm,
+                          "per_turn_deg": {"left": self.turn_residual_deg[0], "right": self.turn_residual_deg[1]},
+                          "plan_end_point": self.plan},
+        }
+
+
+def fit(m: Measurements, cell_mm: float, route=PAPER_ROUTE, heading: str = "Down", cells=None) -> Fit:
+    """The whole call counts the measurements give, and what rounding leaves (pure)."""
+    m = m.checked()
+    if not (math.isfinite(cell_mm) and cell_mm > 0):
+        raise UserError(f"--cell-cm: {cell_mm / 10!r} is not a positive number")
+    pc = m.per_call
+    per_cell = cell_mm / pc.forward_mm
+    per_90 = (90.0 / pc.left_deg, 90.0 / pc.right_deg)
+    mult = whole_calls(per_cell)
+    turns = (whole_calls(per_90[0]), whole_calls(per_90[1]))
+    plan = plan_end_points(route, mult, turns, pc, cell_mm, heading, cells)
+    return Fit(m, pc, cell_mm, per_cell, mult, per_90, turns, mult * pc.forward_mm - cell_mm,
+               (turns[0] * pc.left_deg - 90.0, turns[1] * pc.right_deg - 90.0), plan)
+
+
+def route_cells(route, start=(0, 0)) -> list[tuple[int, int]]:
+    """Cells [row, col] visited by a route of action ids from `start` (no grid needed: only geometry)."""
+    step = {0: (0, -1), 1: (1, 0), 2: (0, 1), 3: (-1, 0)}
+    cells = [tuple(start)]
+    for a in route:
+        dr, dc = step[a]
+        cells.append((cells[-1][0] + dr, cells[-1][1] + dc))
+    return cells
+
+
+def plan_end_points(route, multiplier, turn_calls, pc: PerCall, cell_mm, heading="Down", cells=None) -> dict:
+    """End-point error of the route's heading-mode plan with fixed and with error-diffused counts."""
+    cells = cells or route_cells(route)
+    out = {"route": [ACTIONS[a] for a in route], "heading": heading}
+    for counts in ("fixed", "diffused"):
+        steps = plan_motion(list(route), forward_multiplier=multiplier, turn_calls=turn_calls, heading=heading,
+                            counts=counts, per_call=pc, cell_mm=cell_mm)
+        err = end_point_error(steps, cells, pc, cell_mm, heading)
+        out[counts] = {**err, "counts": [[s.primitive, s.count] for s in steps]}
+    return out
+
+
+def describe(f: Fit) -> list[str]:
+    """The fit as the lines `calibrate fit` prints."""
+    pc, m = f.per_call, f.m
+    cell_cm = f.cell_mm / 10.0
+    lines = [
+        f"forward: {pc.forward_mm:.2f} mm per call ({m.forward_calls} calls went {m.forward_cm:g} cm) -> "
+        f"{f.calls_per_cell:.3f} calls per {cell_cm:g} cm cell -> multiplier {f.multiplier} "
+        f"(leaves {f.cell_residual_mm / 10:+.2f} cm per cell)",
+        f"turn left: {pc.left_deg:.3f} deg per call ({m.left_calls} calls turned {m.left_deg:g} deg) -> "
+        f"{f.calls_per_90[0]:.3f} calls per 90 deg -> {f.turn_calls[0]} (leaves {f.turn_residual_deg[0]:+.2f} deg "
+        f"per turn)",
+        f"turn right: {pc.right_deg:.3f} deg per call ({m.right_calls} calls turned {m.right_deg:g} deg) -> "
+        f"{f.calls_per_90[1]:.3f} calls per 90 deg -> {f.turn_calls[1]} (leaves {f.turn_residual_deg[1]:+.2f} "
+        f"deg per turn)",
+    ]
+    if pc.lateral_mm:
+        lines.append(f"sideways drift: {pc.lateral_mm:+.2f} mm per forward call (+ = left); no call count "
+                     "corrects it, so it stays in the end-point error")
+    p = f.plan
+    for counts in ("fixed", "diffused"):
+        e = p[counts]
+        lines.append(f"end point of {' '.join(p['route'])} ({counts} counts): {e['cm']:.1f} cm from the goal's "
+                     f"centre, heading off by {e['heading_deg']:+.1f} deg, worst cell {e['worst_cell_cm']:.1f} cm "
+                     f"(a cell is {cell_cm:g} cm)")
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The calibrated profile: a copy of the input with its [calibration] table rewritten, comments kept.
+
+def _num(x: float) -> str:
+    return repr(round(float(x), 6))
+
+
+def _sourced(value: float, lo: float, hi: float, source: str) -> str:
+    import json
+
+    return f"{{ value = {_num(value)}, range = [{_num(lo)}, {_num(hi)}], source = {json.dumps(source)} }}"
+
+
+def calibration_table(f: Fit, old: dict, source_name: str) -> str:
+    """The new [calibration] table as TOML text. Keys of the old table this module does not write are kept."""
+    import tomli_w
+
+    m, pc, on = f.m, f.per_call, f.m.on or date.today().isoformat()
+    rc, rd = m.resolution_cm, m.resolution_deg
+    fwd_src = f"measured {on}: {m.forward_calls} forward calls went {m.forward_cm:g} cm (read to {rc:g} cm)"
+    left_src = f"measured {on}: {m.left_calls} left-turn calls turned {m.left_deg:g} deg (read to {rd:g} deg)"
+    right_src = f"measured {on}: {m.right_calls} right-turn calls turned {m.right_deg:g} deg (read to {rd:g} deg)"
+    lat_src = f"measured {on}: {m.lateral_cm:+g} cm sideways over the {m.forward_calls} forward calls (+ = left)"
+    n_f, n_l, n_r = m.forward_calls, m.left_calls, m.right_calls
+    lines = [
+        "[calibration]",
+        f"# Calibrated by `gridwalk calibrate fit` on {on} from {source_name}: the call counts are the nearest",
+        "# whole calls for the measured per-call figures below (each with the range its reading allows).",
+        f"turn_calls_per_90_left = {f.turn_calls[0]}     # 90 / {pc.left_deg:.3f} deg per call = {f.calls_per_90[0]:.3f}",
+        f"turn_calls_per_90_right = {f.turn_calls[1]}    # 90 / {pc.right_deg:.3f} deg per call = {f.calls_per_90[1]:.3f}",
+        f"forward_multiplier = {f.multiplier}         # forward-creep calls per cell: "
+        f"{f.cell_mm:g} / {pc.forward_mm:.3f} mm = {f.calls_per_cell:.3f}",
+        f"cell_size_mm = {_num(f.cell_mm)}",
+        "forward_mm_per_call = " + _sourced(pc.forward_mm, 10 * max(m.forward_cm - rc, 0) / n_f,
+                                           10 * (m.forward_cm + rc) / n_f, fwd_src),
+        "turn_left_deg_per_call = " + _sourced(pc.left_deg, max(m.left_deg - rd, 0) / n_l,
+                                              (m.left_deg + rd) / n_l, left_src),
+        "turn_right_deg_per_call = " + _sourced(pc.right_deg, max(m.right_deg - rd, 0) / n_r,
+                                               (m.right_deg + rd) / n_r, right_src),
+        "lateral_mm_per_call = " + _sourced(pc.lateral_mm, 10 * (m.lateral_cm - rc) / n_f,
+                                           10 * (m.lateral_cm + rc) / n_f, lat_src),
+        f'measured_on = "{on}"',
+    ]
+    written = {"turn_calls_per_90_left", "turn_calls_per_90_right", "forward_multiplier", "cell_size_mm",
+               "forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call", "lateral_mm_per_call",
+               "measured_on"}
+    kept = {k: v for k, v in old.items() if k not in written}
+    text = "\n".join(lines) + "\n"
+    if kept:
+        text += tomli_w.dumps(kept)
+    return text
+
+
+_HEADER = re.compile(r"^[ \t]*\[([^\[\]]+)\][ \t]*(#.*)?$", re.M)
+
+
+def calibrated_profile_text(text: str, f: Fit, source_name: str) -> str:
+    """The input profile's text with [calibration] replaced (comments and layout elsewhere kept). Checked by
+    parsing: everything but [calibration] must read back equal, else the whole document is re-serialised."""
+    import tomllib
+
+    import tomli_w
+
+    data = tomllib.loads(text)
+    old = data.get("calibration", {})
+    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name)
+    headers = list(_HEADER.finditer(text))
+    new = None
+    for i, h in enumerate(headers):
+        if h.group(1).strip() == "calibration":
+            end = headers[i + 1].start() if i + 1 < len(headers) else len(text)
+            body = text[:h.start()] + table + ("\n" + text[end:] if end < len(text) else "")
+            new = body
+            break
+    if new is None:
+        new = text.rstrip("\n") + "\n\n" + table
+    try:
+        back = tomllib.loads(new)
+    except tomllib.TOMLDecodeError:
+        back = None
+    want = {k: v for k, v in data.items() if k != "calibration"}
+    if back is None or {k: v for k, v in back.items() if k != "calibration"} != want:
+        # A layout this text surgery does not understand (dotted keys, odd headers): write plain TOML.
+        new = tomli_w.dumps(want) + "\n" + table
+    stamp = f"{MARK} {source_name} calibrated on {f.m.on or date.today().isoformat()} by `gridwalk calibrate fit`\n"
+    return stamp + new
+
+
+def check_out(profile_in: Path, out: Path) -> None:
+    """Never over the input, never over a file gridwalk did not write; refuses before any work is done."""
+    if out.exists() or out.is_symlink():
+        if out.is_dir():
+            raise UserError(f"--out {out}: is a folder; give a file name for the calibrated profile")
+        try:
+            same = out.resolve() == profile_in.resolve() or os.path.samefile(out, profile_in)
+        except OSError:
+            same = False
+        if same:
+            raise UserError(f"--out {out}: is the input profile; calibrate fit writes a calibrated copy, never "
+                            "over its input")
+        if out.is_symlink():
+            raise UserError(f"--out {out}: is a symbolic link; give a new file name")
+        try:
+            first = out.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
+        except OSError:
+            first = ""
+        if not first.startswith(MARK):
+            raise UserError(f"--out {out}: exists and was not written by gridwalk calibrate fit; give a new name")
+    parent = out.resolve().parent
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise UserError(f"--out {out}: cannot write in {probe}")
+
+
+def write_text_atomic(out: Path, text: str) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
