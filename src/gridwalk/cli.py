@@ -6,10 +6,11 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from gridwalk import __version__
-from gridwalk.errors import UserError
+from gridwalk.errors import Note, UserError
 
 EXIT_BAD_INPUT = 2
 
@@ -193,8 +194,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _print_notes(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
+    if issubclass(category, Note):
+        print(f"note: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        _default(message, category, filename, lineno, file, line)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", Note)  # each note once
+        warnings.showwarning = _print_notes
+        return _main(argv)
+
+
+def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):

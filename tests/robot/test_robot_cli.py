@@ -52,7 +52,7 @@ def test_bad_input_is_one_error_line(capsys, argv, words):
 
 def test_bad_profile_field_via_cli(tmp_path, capsys):
     bad = tmp_path / "r.toml"
-    bad.write_text(DEFAULT_PROFILE.read_text().replace("lift_height_mm = 30.0", "lift_height_mm = -3.0"))
+    bad.write_text(DEFAULT_PROFILE.read_text().replace("lift_height_mm = { value = 30.0", "lift_height_mm = { value = -3.0"))
     assert main(["robot", "export", str(bad), "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "[gait].lift_height_mm must be > 0" in err

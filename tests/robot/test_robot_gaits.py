@@ -23,8 +23,8 @@ from gridwalk.robot import (
     servo_deg_to_joint,
     solve,
 )
-from gridwalk.robot.gaits import support_margin
-from gridwalk.robot.poses import gait_stability, neutral_deg, ticks
+from gridwalk.robot.poses import neutral_deg, ticks
+from gridwalk.robot.stability import gait_stability, support_margin
 
 P = load_profile()
 CREEP = ("forward", "reverse")

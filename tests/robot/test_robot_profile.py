@@ -1,6 +1,7 @@
 """The robot profile: the paper robot's figures, and bad profiles refused with the field named."""
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -8,7 +9,9 @@ import tomli_w
 import tomllib
 
 from gridwalk.errors import UserError
-from gridwalk.robot import DEFAULT_PROFILE, RobotProfile, load_profile
+from gridwalk.cli import main
+from gridwalk.robot import DEFAULT_PROFILE, RobotProfile, check_profile, load_profile, parse_profile
+from gridwalk.robot.profile import ProfileNote, Provenance, profile_toml, set_value
 
 PACKAGED = Path(__file__).resolve().parents[2] / "src/gridwalk/robot/profiles/paper_quadruped.toml"
 
@@ -97,7 +100,16 @@ BAD = [
     ("calibration.forward_multiplier", 0, r"\[calibration\]\.forward_multiplier must be >= 1"),
     ("calibration.turn_calls_per_90_left", _DELETE, r"\[calibration\]\.turn_calls_per_90_left is missing"),
     ("calibration.cell_size_mm", 0.0, r"\[calibration\]\.cell_size_mm must be > 0"),
-    ("schema", 2, r"schema must be 1"),
+    ("schema", 3, r"schema must be 1\.\.2, got 3"),
+    ("schema", "2", r"schema must be an integer"),
+    ("schema", _DELETE, r"schema is missing"),
+    ("pwm.oscillator_hz.value", 31_000_000, r"\[pwm\]\.oscillator_hz = 31000000 is outside its stated range"),
+    ("servos.trim_deg.value", [0.0] * 11 + [25.0], r"\[servos\]\.trim_deg\[11\] = 25.0 is outside its stated"),
+    ("pwm.oscillator_hz.unit", "Hz", r"\[pwm\]\.oscillator_hz\.unit is not a known field"),
+    ("pwm.oscillator_hz.value", _DELETE, r"\[pwm\]\.oscillator_hz\.value is missing"),
+    ("pwm.oscillator_hz.range", [27e6, 23e6], r"\[pwm\]\.oscillator_hz\.range must be \[lo, hi\]"),
+    ("pwm.oscillator_hz.source", 3, r"\[pwm\]\.oscillator_hz\.source must be a string"),
+    ("gait.lean_mm", {"value": "20"}, r"\[gait\]\.lean_mm must be a number"),
     ("name", 3, r"name must be a string"),
     ("gait", 3, r"gait must be a table"),
 ]
@@ -129,13 +141,85 @@ def test_unreadable_profiles(tmp_path):
         load_profile(bad)
 
 
-def test_optional_trim_and_limits_default(tmp_path):
-    data = _data()
+def _plain(doc):
+    """The document with every value table replaced by its bare value (how schema 1 files were written)."""
+    if isinstance(doc, dict):
+        if "value" in doc and set(doc) <= {"value", "range", "source"}:
+            return doc["value"]
+        return {k: _plain(v) for k, v in doc.items()}
+    return doc
+
+
+def test_schema_1_files_migrate_with_a_note(tmp_path):
+    data = _plain(_data())
+    data["schema"] = 1
     for key in ("trim_deg", "min_deg", "max_deg"):
         del data["servos"][key]
-    p = load_profile(_write(tmp_path, data))
+    del data["pwm"]["oscillator_hz"]
+    path = _write(tmp_path, data)
+    with pytest.warns(ProfileNote) as notes:
+        p = load_profile(path)
+    text = " ".join(str(n.message) for n in notes)
+    for field in ("[servos].trim_deg", "[servos].min_deg", "[servos].max_deg", "[pwm].oscillator_hz = 25000000"):
+        assert field in text and str(path) in text
     assert p.servos.trim_deg == (0.0,) * 12
     assert (p.servos.min_deg, p.servos.max_deg) == ((0.0,) * 12, (180.0,) * 12)
+    assert p.pwm.oscillator_hz == 25_000_000
+    assert p.about("pwm.oscillator_hz").source == "schema 1 default"
+    # A complete schema 1 file is the same robot as today's.
+    full = _plain(_data())
+    full["schema"] = 1
+    with pytest.warns(ProfileNote, match="schema 1 -> 2"):
+        old = load_profile(_write(tmp_path, full))
+    assert replace(old, source="") == replace(load_profile(), source="")
+
+
+def test_cli_prints_the_migration_note(tmp_path, capsys):
+    data = _plain(_data())
+    data["schema"] = 1
+    del data["pwm"]["oscillator_hz"]
+    assert main(["robot", "show", str(_write(tmp_path, data))]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"note: robot profile {tmp_path / 'robot.toml'}: schema 1 -> 2: [pwm].oscillator_hz = "
+                   f"25000000 (the schema 1 default)"]
+
+
+def test_schema_2_states_every_robot_number(tmp_path):
+    for section, key in (("servos", "trim_deg"), ("pwm", "oscillator_hz")):
+        data = _data()
+        del data[section][key]
+        with pytest.raises(UserError, match=rf"\[{section}\]\.{key} is missing"):
+            load_profile(_write(tmp_path, data))
+
+
+def test_sources_and_ranges_are_data_and_survive_a_rewrite(tmp_path):
+    p = load_profile()
+    osc = p.about("pwm.oscillator_hz")
+    assert osc.range == (23_000_000, 27_000_000) and "datasheet" in osc.source
+    assert p.about("gait.lean_mm") is None  # a plain number states neither
+    doc = _data()
+    assert tomllib.loads(profile_toml(doc)) == doc
+    # A tool writes a measured value back: its new source is stated, every other one kept.
+    doc2 = set_value(doc, "calibration.forward_multiplier", 11, source="measured 2026-12-15, 3 runs")
+    doc2 = set_value(doc2, "gait.lean_mm", 18.0, range=(10.0, 30.0))
+    path = tmp_path / "robot.toml"
+    path.write_text(profile_toml(doc2))
+    q = load_profile(path)
+    assert q.forward_multiplier == 11
+    assert q.about("calibration.forward_multiplier").source == "measured 2026-12-15, 3 runs"
+    assert q.about("gait.lean_mm") == Provenance("", (10.0, 30.0)) and q.gait.lean_mm == 18.0
+    assert q.about("pwm.oscillator_hz") == osc
+    assert doc == _data()  # set_value copies
+
+
+def test_schema_alone_needs_no_gaits():
+    """read_profile checks numbers only (the twin and calibration read profiles without building gaits);
+    load_profile adds the gait checks."""
+    data = _data()
+    data["gait"]["step_length_mm"] = 200.0
+    p = parse_profile(data, "x.toml")
+    with pytest.raises(UserError, match="unreachable"):
+        check_profile(p)
 
 
 def test_profile_is_hashable_and_trim_is_checked():

@@ -50,14 +50,14 @@ def _usage(args) -> int:
 
 
 def _load(path):
-    from gridwalk.robot.profile import load_profile
+    from gridwalk.robot import load_profile
 
     return load_profile(path)
 
 
 def cmd_show(args) -> int:
     from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, nominal_motion
-    from gridwalk.robot.poses import gait_stability
+    from gridwalk.robot.stability import gait_stability
     from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES
 
     p = _load(args.profile)

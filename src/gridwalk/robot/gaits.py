@@ -28,8 +28,8 @@ import numpy as np
 
 from gridwalk.errors import UserError
 from gridwalk.primitives import PRIMITIVES
-from gridwalk.robot.kinematics import REASONS, neutral_feet, solve
-from gridwalk.robot.profile import LEG_NAMES, RobotProfile
+from gridwalk.robot.kinematics import neutral_feet
+from gridwalk.robot.profile import RobotProfile
 
 GAIT_NAMES: tuple[str, ...] = PRIMITIVES + ("stand",)
 LF, LR, RF, RR = 0, 1, 2, 3
@@ -206,29 +206,8 @@ def gait_duration_s(profile: RobotProfile, name: str) -> float:
     return gait(profile, name).duration_s
 
 
-# Which gait parameters shape which gait, for error messages.
-_PARAMS = {
-    "forward": "[gait].step_length_mm / lift_height_mm / lean_mm",
-    "reverse": "[gait].step_length_mm / lift_height_mm / lean_mm",
-    "turn_left": "[gait].turn_angle_deg / lift_height_mm / lean_mm",
-    "turn_right": "[gait].turn_angle_deg / lift_height_mm / lean_mm",
-    "stand": "[geometry] / [servos]",
-}
-
-
-def check_gaits(profile: RobotProfile) -> None:
-    """Refuse a profile whose gaits leave the workspace or the servo limits, naming gait, move and leg."""
-    for name, g in _build(profile).items():
-        sol = solve(profile, g.feet)
-        if not sol.ok.all():
-            m, leg = (int(i) for i in np.argwhere(~sol.ok)[0])
-            raise UserError(
-                f"robot profile {profile.source or profile.name}: {_PARAMS[name]} make gait {name!r} move {m} "
-                f"({g.labels[m]}) unreachable for leg {leg} ({LEG_NAMES[leg]}): {REASONS[int(sol.reason[m, leg])]}")
-
-
 # ---------------------------------------------------------------------------------------------------------
-# Analysis: nominal motion from the move table, and static stability.
+# Analysis: nominal motion from the move table (static stability is in gridwalk.robot.stability).
 
 def _rigid_fit(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """R, d minimising |p - (R q + d)| over 2xk point sets (2-D Kabsch), and the worst residual."""
@@ -269,36 +248,3 @@ def nominal_motion(profile: RobotProfile, g: Gait) -> Motion:
         prev = feet
     yaw = math.degrees(math.atan2(pose_R[1, 0], pose_R[0, 0]))
     return Motion(float(pose_t[0, 0]), float(pose_t[1, 0]), yaw, slip)
-
-
-def support_margin(xy: np.ndarray, planted: np.ndarray) -> float:
-    """Signed distance (mm) of the body centre (0, 0) inside the support polygon of the planted feet
-    (convex hull, body frame); negative outside, -inf with fewer than three feet down."""
-    pts = xy[:, planted].T
-    if len(pts) < 3:
-        return -math.inf
-    # Convex hull (monotone chain) of at most four points, counter-clockwise.
-    pts = sorted(map(tuple, pts))
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list = []
-    upper: list = []
-    for pt in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], pt) <= 0:
-            lower.pop()
-        lower.append(pt)
-    for pt in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], pt) <= 0:
-            upper.pop()
-        upper.append(pt)
-    hull = lower[:-1] + upper[:-1]
-    if len(hull) < 3:
-        return -math.inf
-    margin = math.inf
-    for a, b in zip(hull, hull[1:] + hull[:1]):
-        ex, ey = b[0] - a[0], b[1] - a[1]
-        # Left of a CCW edge is inside: distance of the origin to the edge line.
-        margin = min(margin, (ex * (0 - a[1]) - ey * (0 - a[0])) / math.hypot(ex, ey))
-    return margin

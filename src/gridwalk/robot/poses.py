@@ -43,7 +43,7 @@ def neutral_deg(profile: RobotProfile) -> np.ndarray:
     return joint_to_servo_deg(profile, theta0(profile))[0]
 
 
-def _expand(profile: RobotProfile, g: Gait) -> tuple[np.ndarray, np.ndarray]:
+def expand_call(profile: RobotProfile, g: Gait) -> tuple[np.ndarray, np.ndarray]:
     """(t_ms relative to the call's start, deg) of one call starting from neutral, without the start pose."""
     targets, _ = offsets_to_servos(profile, g.feet)
     tick = profile.gait.tick_ms
@@ -64,7 +64,7 @@ def _expand(profile: RobotProfile, g: Gait) -> tuple[np.ndarray, np.ndarray]:
 @lru_cache(maxsize=64)
 def _call(profile: RobotProfile, name: str) -> tuple[np.ndarray, np.ndarray, int]:
     g = gait(profile, name)
-    t, deg = _expand(profile, g)
+    t, deg = expand_call(profile, g)
     t.setflags(write=False)
     deg.setflags(write=False)
     return t, deg, g.duration_ms
@@ -117,31 +117,3 @@ def plan_duration_s(profile: RobotProfile, plan) -> float:
             raise UserError(f"motion plan step {i}: count must be an integer >= 1, got {count!r}")
         total += int(count) * gait(profile, name).duration_ms
     return total / 1000.0
-
-
-@dataclass(frozen=True)
-class Stability:
-    """Static stability of one gait call. Margins are the body centre's distance inside the support polygon
-    (mm); `keyframe_margin_mm` over the commanded move targets, `tick_margin_mm` over every tick's feet from
-    FK of the interpolated servo degrees. `max_lifted` is the most feet up at once; `planted_z_mm` the largest
-    |z| of a foot that counts as planted (servo-space interpolation bends the foot path between targets)."""
-
-    keyframe_margin_mm: float
-    tick_margin_mm: float
-    max_lifted: int
-    planted_z_mm: float
-
-
-def gait_stability(profile: RobotProfile, name: str, lift_tol_mm: float = 2.0) -> Stability:
-    from gridwalk.robot.gaits import support_margin
-    from gridwalk.robot.kinematics import fk_offsets, neutral_feet, servo_deg_to_joint
-
-    g = gait(profile, name)
-    corner = neutral_feet(profile)[:2]
-    key = min(support_margin(corner + f[:2], f[2] <= 0) for f in g.feet)
-    _, deg = _expand(profile, g)
-    feet = fk_offsets(profile, servo_deg_to_joint(profile, deg))
-    lifted = feet[:, 2, :] > lift_tol_mm
-    tick = min(support_margin(corner + f[:2], ~up) for f, up in zip(feet, lifted))
-    planted_z = float(np.abs(np.where(lifted, 0.0, feet[:, 2, :])).max())
-    return Stability(float(key), float(tick), int(lifted.sum(axis=1).max()), planted_z)

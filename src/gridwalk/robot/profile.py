@@ -1,18 +1,34 @@
-"""The robot profile: one TOML file per robot, loaded into a frozen, validated `RobotProfile`.
+"""The robot profile: one TOML file per robot, read into a frozen, validated `RobotProfile`.
 
-Every number the kinematics, gaits, firmware tables and twin use comes from here. Derived geometry
-(L0, gamma0, height0, body radius, phi0) is computed, not stored, so it cannot disagree with its inputs.
+A plain schema: this module checks the numbers and their relations, and needs nothing else of the package (no
+gaits, no kinematics), so any tool can read a profile. Checks that need the gaits (every gait reachable within
+the servo limits) are in `gridwalk.robot.checks`; `gridwalk.robot.load_profile` reads and checks.
+
+Every number the kinematics, gaits, firmware tables and twin use comes from here. Derived geometry (L0, gamma0,
+height0, body radius, phi0) is computed, not stored, so it cannot disagree with its inputs.
+
+A value may be plain (`segment_mm = 50.0`) or carry where it comes from and what is plausible:
+`oscillator_hz = { value = 25000000, range = [23000000, 27000000], source = "PCA9685 datasheet" }`. A value
+outside its own range is refused. `RobotProfile.about("pwm.oscillator_hz")` gives the source and range, and
+`profile_toml` writes a document back with them, so a tool that rewrites a profile keeps them.
+
+Files carry `schema = N`. Older schemas are migrated on reading (`MIGRATIONS`, one function per version step),
+with a `ProfileNote` warning that says what was filled in; unknown fields are refused with the field named.
 """
 
 from __future__ import annotations
 
+import copy
 import math
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from gridwalk.errors import UserError
+from gridwalk.errors import Note, UserError
 from gridwalk.files import read_toml
+
+SCHEMA_VERSION = 2
 
 N_LEGS = 4
 N_JOINTS = 12
@@ -26,6 +42,21 @@ _PACKAGED = Path(__file__).resolve().parent / "profiles" / "paper_quadruped.toml
 _REPO = Path(__file__).resolve().parents[3] / "robots" / "paper_quadruped.toml"
 # The repository path when running from a checkout (robots/ links to the packaged file), else the packaged file.
 DEFAULT_PROFILE: Path = _REPO if _REPO.is_file() else _PACKAGED
+
+# The keys of a value written with its provenance: `key = { value = ..., range = [lo, hi], source = "..." }`.
+PROVENANCE_KEYS = ("value", "range", "source")
+
+
+class ProfileNote(Note):
+    """An older profile schema was migrated on reading: what was filled in (the CLI prints `note: ...`)."""
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a profile value comes from and the range it is plausible in (None: not stated)."""
+
+    source: str = ""
+    range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -76,7 +107,7 @@ class Pwm:
     frequency_hz: float
     count_0deg: int
     count_180deg: int
-    oscillator_hz: int = 25_000_000
+    oscillator_hz: int
 
 
 @dataclass(frozen=True)
@@ -102,6 +133,13 @@ class RobotProfile:
     forward_multiplier: int
     cell_size_mm: float
     source: str = ""  # the file it came from, for messages
+    # "section.key" -> Provenance of the values that state one; not part of equality or the hash (caches).
+    provenance: tuple[tuple[str, Provenance], ...] = field(default=(), compare=False)
+    notes: tuple[str, ...] = field(default=(), compare=False)  # what a schema migration filled in
+
+    def about(self, key: str) -> Provenance | None:
+        """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
+        return dict(self.provenance).get(key)
 
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
@@ -109,20 +147,15 @@ class RobotProfile:
         s = self.servos
         servos = Servos(s.channel, s.sign, s.neutral_deg, trims, s.min_deg, s.max_deg)
         _check_servos(servos, self.source or self.name)
-        return _replace(self, servos=servos)
-
-
-def _replace(p: RobotProfile, **kw) -> RobotProfile:
-    from dataclasses import replace
-
-    return replace(p, **kw)
+        return replace(self, servos=servos)
 
 
 class _Reader:
-    """Pulls typed fields out of a TOML table; every error names the file and the field."""
+    """Pulls typed fields out of a TOML table; every error names the file and the field. A value written as
+    `{ value = ..., range = [lo, hi], source = "..." }` is unwrapped here, its provenance kept in `facts`."""
 
-    def __init__(self, where: str, table: dict, section: str):
-        self.where, self.t, self.section = where, table, section
+    def __init__(self, where: str, table: dict, section: str, facts: dict[str, Provenance]):
+        self.where, self.t, self.section, self.facts = where, table, section, facts
         self.used: set[str] = set()
 
     def _name(self, key: str) -> str:
@@ -137,7 +170,35 @@ class _Reader:
             if default is None:
                 raise self.fail(key, "is missing")
             return default
-        return self.t[key]
+        v = self.t[key]
+        if isinstance(v, dict):
+            v = self._unwrap(key, v)
+        return v
+
+    def _unwrap(self, key: str, t: dict) -> Any:
+        extra = sorted(set(t) - set(PROVENANCE_KEYS))
+        if extra:
+            raise self.fail(f"{key}.{extra[0]}", f"is not a known field (a value table holds "
+                            f"{', '.join(PROVENANCE_KEYS)})")
+        if "value" not in t:
+            raise self.fail(f"{key}.value", "is missing")
+        v, source, rng = t["value"], t.get("source", ""), t.get("range")
+        if not isinstance(source, str):
+            raise self.fail(f"{key}.source", f"must be a string, got {source!r}")
+        if rng is not None:
+            if (not isinstance(rng, list) or len(rng) != 2
+                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                           for x in rng) or rng[0] > rng[1]):
+                raise self.fail(f"{key}.range", f"must be [lo, hi] with lo <= hi, got {rng!r}")
+            for i, x in enumerate(v if isinstance(v, list) else [v]):
+                ok = not isinstance(x, bool) and isinstance(x, (int, float))
+                if ok and not rng[0] <= x <= rng[1]:
+                    at = f"[{i}]" if isinstance(v, list) else ""
+                    raise self.fail(key + at, f"= {x!r} is outside its stated range [{rng[0]}, {rng[1]}]")
+            rng = (rng[0], rng[1])
+        path = f"{self.section}.{key}" if self.section else key
+        self.facts[path] = Provenance(source, rng)
+        return v
 
     def number(self, key: str, *, lo=None, hi=None, lo_open=False, default=None) -> float:
         v = self.raw(key, default)
@@ -159,8 +220,8 @@ class _Reader:
             raise self.fail(key, f"must be a string, got {v!r}")
         return v
 
-    def vector(self, key: str, kind: type, *, default=None) -> tuple:
-        v = self.raw(key, default)
+    def vector(self, key: str, kind: type) -> tuple:
+        v = self.raw(key)
         if not isinstance(v, list) or len(v) != N_JOINTS:
             raise self.fail(key, f"must be a list of {N_JOINTS} values (joint order 3*leg+joint), got {v!r}")
         out = []
@@ -172,10 +233,13 @@ class _Reader:
         return tuple(out)
 
     def sub(self, key: str) -> "_Reader":
-        v = self.raw(key)
+        self.used.add(key)
+        if key not in self.t:
+            raise self.fail(key, "is missing")
+        v = self.t[key]
         if not isinstance(v, dict):
             raise self.fail(key, "must be a table")
-        return _Reader(self.where, v, key)
+        return _Reader(self.where, v, f"{self.section}.{key}" if self.section else key, self.facts)
 
     def done(self) -> None:
         extra = sorted(set(self.t) - self.used)
@@ -211,12 +275,57 @@ def _check_servos(s: Servos, where: str) -> None:
         raise fail("channel", f"uses output {min(dup)} twice")
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Schema versions. MIGRATIONS[n] takes a document of schema n to schema n + 1 (in place) and returns notes
+# saying what it filled in or renamed. To change the schema: bump SCHEMA_VERSION, add MIGRATIONS[old], and
+# give the new field a value the old files meant.
+
+def _from_1(doc: dict) -> list[str]:
+    """Schema 1 had code defaults for these; schema 2 states every robot number in the file."""
+    notes = []
+    filled = {
+        ("servos", "trim_deg"): [0.0] * N_JOINTS,
+        ("servos", "min_deg"): [0.0] * N_JOINTS,
+        ("servos", "max_deg"): [180.0] * N_JOINTS,
+        ("pwm", "oscillator_hz"): 25_000_000,
+    }
+    for (section, key), value in filled.items():
+        table = doc.get(section)
+        if isinstance(table, dict) and key not in table:
+            table[key] = {"value": value, "source": "schema 1 default"}
+            shown = value if not isinstance(value, list) else f"[{value[0]:g}] * {len(value)}"
+            notes.append(f"[{section}].{key} = {shown} (the schema 1 default)")
+    return notes
+
+
+MIGRATIONS: dict[int, Callable[[dict], list[str]]] = {1: _from_1}
+
+
+def migrate(data: dict, where: str = "<profile>") -> tuple[dict, list[str]]:
+    """A document of any known schema -> (a copy at SCHEMA_VERSION, notes of what migration changed)."""
+    schema = data.get("schema")
+    if isinstance(schema, bool) or not isinstance(schema, int):
+        raise UserError(f"robot profile {where}: schema must be an integer, got {schema!r}"
+                        if "schema" in data else f"robot profile {where}: schema is missing")
+    if not 1 <= schema <= SCHEMA_VERSION:
+        raise UserError(f"robot profile {where}: schema must be 1..{SCHEMA_VERSION}, got {schema} (a newer "
+                        f"gridwalk wrote it?)")
+    doc = copy.deepcopy(data)
+    notes: list[str] = []
+    for n in range(schema, SCHEMA_VERSION):
+        changed = MIGRATIONS[n](doc)
+        doc["schema"] = n + 1
+        notes += [f"schema {n} -> {n + 1}: {c}" for c in changed] or [f"schema {n} -> {n + 1}"]
+    return doc, notes
+
+
 def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
-    """Validate a parsed TOML document into a RobotProfile (errors name the field)."""
-    top = _Reader(where, data, "")
-    schema = top.integer("schema")
-    if schema != 1:
-        raise top.fail("schema", f"must be 1, got {schema}")
+    """Validate a parsed TOML document (any known schema) into a RobotProfile (errors name the field).
+    This checks the schema only; `gridwalk.robot.checks.check_profile` adds the checks that need the gaits."""
+    doc, notes = migrate(data, where)
+    facts: dict[str, Provenance] = {}
+    top = _Reader(where, doc, "", facts)
+    top.used.add("schema")
     name = top.string("name")
     description = top.string("description", default="")
 
@@ -245,14 +354,13 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
                      f"{geometry.L0_mm + geometry.hip_offset_mm:.3f}, got {geometry.toe_out_mm}")
 
     s = top.sub("servos")
-    zeros = [0.0] * N_JOINTS
     servos = Servos(
         channel=s.vector("channel", int),
         sign=s.vector("sign", int),
         neutral_deg=s.vector("neutral_deg", float),
-        trim_deg=s.vector("trim_deg", float, default=zeros),
-        min_deg=s.vector("min_deg", float, default=[0.0] * N_JOINTS),
-        max_deg=s.vector("max_deg", float, default=[180.0] * N_JOINTS),
+        trim_deg=s.vector("trim_deg", float),
+        min_deg=s.vector("min_deg", float),
+        max_deg=s.vector("max_deg", float),
     )
     s.done()
     _check_servos(servos, where)
@@ -264,8 +372,7 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         frequency_hz=p.number("frequency_hz", lo=24, hi=1526),
         count_0deg=p.integer("count_0deg", lo=0, hi=4095),
         count_180deg=p.integer("count_180deg", lo=0, hi=4095),
-        # The PCA9685's internal oscillator is nominally 25 MHz but varies by a few percent per chip.
-        oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000, default=25_000_000),
+        oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000),
     )
     p.done()
     if pwm.count_180deg <= pwm.count_0deg:
@@ -290,18 +397,91 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     c.done()
     top.done()
 
-    profile = RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier,
-                           cell_size_mm, where)
-    # Every gait must be inside the workspace and servo limits: say which parameter breaks it.
-    from gridwalk.robot.gaits import check_gaits
+    return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
+                        where, tuple(sorted(facts.items())), tuple(notes))
 
-    check_gaits(profile)
+
+def read_profile(path: str | Path | None = None) -> RobotProfile:
+    """Read a robot profile TOML (DEFAULT_PROFILE when path is None) against the schema only; a migrated
+    older schema warns with a ProfileNote. `gridwalk.robot.load_profile` also checks the gaits."""
+    path = Path(DEFAULT_PROFILE if path is None else path)
+    where = str(path)
+    profile = parse_profile(read_toml(path, f"robot profile {where}"), where)
+    for note in profile.notes:
+        warnings.warn(ProfileNote(f"robot profile {where}: {note}"), stacklevel=2)
     return profile
 
 
-def load_profile(path: str | Path | None = None) -> RobotProfile:
-    """Read and validate a robot profile TOML (DEFAULT_PROFILE when path is None)."""
-    path = Path(DEFAULT_PROFILE if path is None else path)
-    where = str(path)
-    data = read_toml(path, f"robot profile {where}")
-    return parse_profile(data, where)
+# ---------------------------------------------------------------------------------------------------------
+# Writing a document back (a tool that updates a value keeps every other value's source and range).
+
+def set_value(doc: dict, key: str, value, *, source: str | None = None, range=None) -> dict:
+    """A copy of `doc` with `key` ("calibration.forward_multiplier") set; a source or range given is stated
+    with it, else the ones already stated are kept."""
+    *parents, last = key.split(".")
+    out = copy.deepcopy(doc)
+    t = out
+    for k in parents:
+        t = t.setdefault(k, {})
+    old = t.get(last)
+    entry = dict(old) if isinstance(old, dict) and "value" in old else {}
+    entry["value"] = value
+    if source is not None:
+        entry["source"] = source
+    if range is not None:
+        entry["range"] = [range[0], range[1]]
+    t[last] = entry if set(entry) != {"value"} else value
+    return out
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"cannot write {v!r} in a profile")
+        return repr(v)
+    if isinstance(v, str):
+        out = []
+        for ch in v:
+            if ch in '"\\':
+                out.append("\\" + ch)
+            elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+                out.append(f"\\u{ord(ch):04x}")
+            else:
+                out.append(ch)
+        return '"' + "".join(out) + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise ValueError(f"cannot write a {type(v).__name__} in a profile")
+
+
+def _toml_key(k: str) -> str:
+    return k if k and all(c.isalnum() or c in "-_" for c in k) else _toml_value(k)
+
+
+def _is_value_table(v) -> bool:
+    return isinstance(v, dict) and "value" in v and set(v) <= set(PROVENANCE_KEYS)
+
+
+def profile_toml(doc: dict) -> str:
+    """A profile document as TOML text: values with provenance as inline tables, sections as [tables].
+    tomllib reads it back to the same document."""
+    lines: list[str] = []
+
+    def table(prefix: str, t: dict) -> None:
+        subs = [(k, v) for k, v in t.items() if isinstance(v, dict) and not _is_value_table(v)]
+        for k, v in t.items():
+            if not (isinstance(v, dict) and not _is_value_table(v)):
+                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+        for k, v in subs:
+            name = f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k)
+            lines.extend(["", f"[{name}]"])
+            table(name, v)
+
+    table("", doc)
+    return "\n".join(lines) + "\n"
