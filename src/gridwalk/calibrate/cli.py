@@ -69,7 +69,7 @@ def _route_of(plan_arg: str | None):
 def _cmd_fit(args) -> int:
     from gridwalk.calibrate import fit as fitmod
     from gridwalk.files import read_text
-    from gridwalk.robot import load_profile, parse_profile
+    from gridwalk.robot import check_profile, load_profile, parse_profile
 
     prof_path = _profile_path(args.profile)
     out = Path(args.out)
@@ -84,7 +84,7 @@ def _cmd_fit(args) -> int:
     actions, cells, heading = _route_of(args.plan)
     f = fitmod.fit(m, cell_mm, actions, heading, cells)
     text = fitmod.calibrated_profile_text(read_text(prof_path, f"robot profile {prof_path}"), f, prof_path.name)
-    parse_profile(tomllib.loads(text), str(out))  # the copy must load as the robot's profile
+    check_profile(parse_profile(tomllib.loads(text), str(out)))  # the copy must load as a robot profile
     for line in fitmod.describe(f):
         print(line)
     fitmod.write_text_atomic(out, text)

@@ -170,54 +170,54 @@ def describe(f: Fit) -> list[str]:
 # ---------------------------------------------------------------------------------------------------------
 # The calibrated profile: a copy of the input with its [calibration] table rewritten, comments kept.
 
-def _num(x: float) -> str:
-    return repr(round(float(x), 6))
-
-
-def _sourced(value: float, lo: float, hi: float, source: str) -> str:
-    import json
-
-    return f"{{ value = {_num(value)}, range = [{_num(lo)}, {_num(hi)}], source = {json.dumps(source)} }}"
+def _num(x: float) -> float:
+    return round(float(x), 6) + 0.0
 
 
 def calibration_table(f: Fit, old: dict, source_name: str) -> str:
-    """The new [calibration] table as TOML text. Keys of the old table this module does not write are kept."""
-    import tomli_w
+    """The new [calibration] table as TOML text, every value with its source (and the range its reading
+    allows, for the measured ones). Keys of the old table this module does not write are kept."""
+    from gridwalk.robot.profile import _toml_key, _toml_value
 
     m, pc, on = f.m, f.per_call, f.m.on or date.today().isoformat()
     rc, rd = m.resolution_cm, m.resolution_deg
-    fwd_src = f"measured {on}: {m.forward_calls} forward calls went {m.forward_cm:g} cm (read to {rc:g} cm)"
-    left_src = f"measured {on}: {m.left_calls} left-turn calls turned {m.left_deg:g} deg (read to {rd:g} deg)"
-    right_src = f"measured {on}: {m.right_calls} right-turn calls turned {m.right_deg:g} deg (read to {rd:g} deg)"
-    lat_src = f"measured {on}: {m.lateral_cm:+g} cm sideways over the {m.forward_calls} forward calls (+ = left)"
     n_f, n_l, n_r = m.forward_calls, m.left_calls, m.right_calls
+    fit_src = f"gridwalk calibrate fit {on}"
+    values = {
+        "turn_calls_per_90_left": {"value": f.turn_calls[0], "source": (
+            f"{fit_src}: 90 / {pc.left_deg:.3f} deg per call = {f.calls_per_90[0]:.3f}, nearest whole")},
+        "turn_calls_per_90_right": {"value": f.turn_calls[1], "source": (
+            f"{fit_src}: 90 / {pc.right_deg:.3f} deg per call = {f.calls_per_90[1]:.3f}, nearest whole")},
+        "forward_multiplier": {"value": f.multiplier, "source": (
+            f"{fit_src}: {f.cell_mm:g} mm cell / {pc.forward_mm:.3f} mm per call = {f.calls_per_cell:.3f}, "
+            "nearest whole")},
+        "cell_size_mm": {"value": _num(f.cell_mm), "source": f"{fit_src}: the floor's cell"},
+        "forward_mm_per_call": {
+            "value": _num(pc.forward_mm),
+            "range": [_num(10 * max(m.forward_cm - rc, 0) / n_f), _num(10 * (m.forward_cm + rc) / n_f)],
+            "source": f"measured {on}: {n_f} forward calls went {m.forward_cm:g} cm (read to {rc:g} cm)"},
+        "turn_left_deg_per_call": {
+            "value": _num(pc.left_deg),
+            "range": [_num(max(m.left_deg - rd, 0) / n_l), _num((m.left_deg + rd) / n_l)],
+            "source": f"measured {on}: {n_l} left-turn calls turned {m.left_deg:g} deg (read to {rd:g} deg)"},
+        "turn_right_deg_per_call": {
+            "value": _num(pc.right_deg),
+            "range": [_num(max(m.right_deg - rd, 0) / n_r), _num((m.right_deg + rd) / n_r)],
+            "source": f"measured {on}: {n_r} right-turn calls turned {m.right_deg:g} deg (read to {rd:g} deg)"},
+        "lateral_mm_per_call": {
+            "value": _num(pc.lateral_mm),
+            "range": [_num(10 * (m.lateral_cm - rc) / n_f), _num(10 * (m.lateral_cm + rc) / n_f)],
+            "source": f"measured {on}: {m.lateral_cm:+g} cm sideways over {n_f} forward calls (+ = left)"},
+        "measured_on": on,
+    }
     lines = [
         "[calibration]",
         f"# Calibrated by `gridwalk calibrate fit` on {on} from {source_name}: the call counts are the nearest",
-        "# whole calls for the measured per-call figures below (each with the range its reading allows).",
-        f"turn_calls_per_90_left = {f.turn_calls[0]}     # 90 / {pc.left_deg:.3f} deg per call = {f.calls_per_90[0]:.3f}",
-        f"turn_calls_per_90_right = {f.turn_calls[1]}    # 90 / {pc.right_deg:.3f} deg per call = {f.calls_per_90[1]:.3f}",
-        f"forward_multiplier = {f.multiplier}         # forward-creep calls per cell: "
-        f"{f.cell_mm:g} / {pc.forward_mm:.3f} mm = {f.calls_per_cell:.3f}",
-        f"cell_size_mm = {_num(f.cell_mm)}",
-        "forward_mm_per_call = " + _sourced(pc.forward_mm, 10 * max(m.forward_cm - rc, 0) / n_f,
-                                           10 * (m.forward_cm + rc) / n_f, fwd_src),
-        "turn_left_deg_per_call = " + _sourced(pc.left_deg, max(m.left_deg - rd, 0) / n_l,
-                                              (m.left_deg + rd) / n_l, left_src),
-        "turn_right_deg_per_call = " + _sourced(pc.right_deg, max(m.right_deg - rd, 0) / n_r,
-                                               (m.right_deg + rd) / n_r, right_src),
-        "lateral_mm_per_call = " + _sourced(pc.lateral_mm, 10 * (m.lateral_cm - rc) / n_f,
-                                           10 * (m.lateral_cm + rc) / n_f, lat_src),
-        f'measured_on = "{on}"',
+        "# whole calls for the measured per-call figures (each with the range its reading allows).",
     ]
-    written = {"turn_calls_per_90_left", "turn_calls_per_90_right", "forward_multiplier", "cell_size_mm",
-               "forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call", "lateral_mm_per_call",
-               "measured_on"}
-    kept = {k: v for k, v in old.items() if k not in written}
-    text = "\n".join(lines) + "\n"
-    if kept:
-        text += tomli_w.dumps(kept)
-    return text
+    lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+    lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in old.items() if k not in values]
+    return "\n".join(lines) + "\n"
 
 
 _HEADER = re.compile(r"^[ \t]*\[([^\[\]]+)\][ \t]*(#.*)?$", re.M)
@@ -227,8 +227,6 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str) -> str:
     """The input profile's text with [calibration] replaced (comments and layout elsewhere kept). Checked by
     parsing: everything but [calibration] must read back equal, else the whole document is re-serialised."""
     import tomllib
-
-    import tomli_w
 
     data = tomllib.loads(text)
     old = data.get("calibration", {})
@@ -249,8 +247,11 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str) -> str:
         back = None
     want = {k: v for k, v in data.items() if k != "calibration"}
     if back is None or {k: v for k, v in back.items() if k != "calibration"} != want:
-        # A layout this text surgery does not understand (dotted keys, odd headers): write plain TOML.
-        new = tomli_w.dumps(want) + "\n" + table
+        # A layout this text surgery does not understand (dotted keys, odd headers): write the document
+        # anew (values, sources and ranges kept; comments lost).
+        from gridwalk.robot.profile import profile_toml
+
+        new = profile_toml(want) + "\n" + table
     stamp = f"{MARK} {source_name} calibrated on {f.m.on or date.today().isoformat()} by `gridwalk calibrate fit`\n"
     return stamp + new
 
