@@ -16,7 +16,7 @@ class GwRunnerIo : public GwPlatform {
 
 enum GwRunError {
   GW_RUN_OK = 0,
-  GW_RUN_BAD_PLAN = 0x80  // a primitive code outside 0..GW_PRIM_COUNT-1 or a zero count
+  GW_RUN_BAD_PLAN = 0x80  // a step code outside 0..GW_PLAN_CODE_STAND or a zero count
 };
 
 // A plan: the one compiled into the firmware (dataArray.h) or one received over the link (gw_store).
@@ -35,7 +35,7 @@ class GwFlashPlan : public GwPlanSource {
   uint16_t count(uint16_t i) const;
 };
 
-// 0 if every step of the plan names a known primitive with count >= 1.
+// 0 if every step of the plan names a known primitive (or the stand) with count >= 1.
 uint8_t gw_plan_check(uint16_t *bad_step);
 uint8_t gw_plan_check(const GwPlanSource &plan, uint16_t *bad_step);
 uint16_t gw_plan_len();

@@ -308,7 +308,7 @@ void handle_frame() {
     gwl_put32(info + 5, gwl_tables_hash());
     gwl_put16(info + 9, GWL_EE_MAX_STEPS);
     info[11] = GWL_MAX_PAYLOAD;
-    info[12] = GW_PRIM_COUNT;
+    info[12] = GWR_GAIT_STAND + 1;  // step codes: the primitives and the stand
     gwl_put16(info + 13, GWL_MAX_CALLS);
     send(seq, GWL_T_ACK, info, sizeof info, true);
     reply_seq = seq;

@@ -16,7 +16,7 @@ static inline void ee_wr(uint16_t a, uint8_t v) { gws_host_eeprom[a] = v; }
 #endif
 
 static_assert(GWL_EE_SLOT1_ADDR + GWL_EE_SLOT_BYTES <= GWL_EE_SIZE, "EEPROM layout");
-static_assert(GW_PRIM_COUNT <= (1 << (16 - GWL_COUNT_BITS)), "primitive codes do not fit a step word");
+static_assert(GWR_GAIT_STAND < (1 << (16 - GWL_COUNT_BITS)), "step codes do not fit a step word");
 
 uint16_t gwl_crc16_byte(uint16_t crc, uint8_t b) {
   crc ^= (uint16_t)b << 8;
@@ -67,7 +67,7 @@ static uint8_t scan_steps(int8_t slot, uint16_t n, uint16_t *crc, uint32_t *call
     const uint16_t count = (uint16_t)(w & GWL_MAX_COUNT);
     c = crc_step(c, prim, count);
     total += count;
-    if (prim >= GW_PRIM_COUNT || count == 0) {
+    if (prim > GWR_GAIT_STAND || count == 0) {  // a primitive, or a stand step (GW_PLAN_CODE_STAND)
       if (bad) *bad = i;
       return GWL_NACK_BAD_STEP;
     }

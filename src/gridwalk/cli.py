@@ -6,10 +6,11 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from gridwalk import __version__
-from gridwalk.errors import UserError
+from gridwalk.errors import Note, UserError
 
 EXIT_BAD_INPUT = 2
 
@@ -40,6 +41,9 @@ RUN_FLAGS = (
     ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
     ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
     ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
+    ("--counts", "counts", "calls per cell and turn: fixed, diffused (error diffusion) or auto (default: "
+                           "diffused for a calibrated profile in heading mode, else fixed)"),
+    ("--cell-cm", "cell_cm", "the floor's cell size in cm (default: the profile's)"),
     ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
 )
 
@@ -186,18 +190,34 @@ def build_parser() -> argparse.ArgumentParser:
     batch.set_defaults(func=cmd_batch)
 
     from gridwalk import firmware
+    from gridwalk.calibrate import cli as calibrate_cli
     from gridwalk.robot import cli as robot_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
+    calibrate_cli.register(sub)
     from gridwalk.link import cli as link_cli
 
     link_cli.register(sub)
     return p
 
 
+def _print_notes(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
+    if issubclass(category, Note):
+        print(f"note: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        _default(message, category, filename, lineno, file, line)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", Note)  # each note once
+        warnings.showwarning = _print_notes
+        return _main(argv)
+
+
+def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):

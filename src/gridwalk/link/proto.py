@@ -16,7 +16,7 @@ import struct
 from dataclasses import dataclass
 from enum import IntEnum
 
-from gridwalk.primitives import PRIMITIVES
+from gridwalk.primitives import PLAN_STEPS
 
 PROTO_VERSION = 1
 SOF = 0xA5
@@ -76,7 +76,7 @@ class Source(IntEnum):
 
 # --- payloads (little-endian) ---
 HELLO_INFO = struct.Struct("<BBBBIHBBH")  # proto, fw major, minor, patch, tables hash, max steps, max payload,
-#                                           primitive count, max calls
+#                                           step codes (primitives + stand), max calls
 STATUS = struct.Struct("<BBHIHHHHHH")  # state, source, plan_crc, plan_id, n_steps, total_calls, done_calls,
 #                                        step (0-based, the step of the next call), call_in_step, run_id
 PLAN_BEGIN = struct.Struct("<IHHI")
@@ -218,8 +218,14 @@ class FrameReader:
 # --- plans ---
 
 def step_word(primitive: str | int, count: int) -> int:
-    code = PRIMITIVES.index(primitive) if isinstance(primitive, str) else int(primitive)
-    if not 0 <= code < len(PRIMITIVES):
+    """A plan step (a primitive, or `stand`) as the u16 the link and the EEPROM carry."""
+    if isinstance(primitive, str):
+        if primitive not in PLAN_STEPS:
+            raise ValueError(f"unknown primitive {primitive!r}")
+        code = PLAN_STEPS.index(primitive)
+    else:
+        code = int(primitive)
+    if not 0 <= code < len(PLAN_STEPS):
         raise ValueError(f"unknown primitive {primitive!r}")
     if not 1 <= count <= MAX_COUNT:
         raise ValueError(f"a step of {count} calls: a streamed step holds 1..{MAX_COUNT} calls")
@@ -268,7 +274,7 @@ class HelloInfo:
     tables_hash: int
     max_steps: int
     max_payload: int
-    prim_count: int
+    step_codes: int  # the primitives and the stand
     max_calls: int
 
     @classmethod
