@@ -7,7 +7,7 @@ BIN     := $(VENV)/bin
 APT_PKGS := g++ make gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev
 SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test apt venv bench clean
+.PHONY: demo test apt venv bench bench-link clean
 
 # Installs the toolchain only when a piece of it is missing (dpkg knows).
 apt:
@@ -35,6 +35,10 @@ test: apt venv
 bench: venv
 	$(BIN)/python bench/bench_run.py
 	$(BIN)/python bench/bench_maps.py
+
+# 1000 fault-injected streams into the virtual robot (about an hour on 2 cores; docs/benchmarks.md)
+bench-link: apt venv
+	$(BIN)/python bench/bench_link.py --runs 1000
 
 clean:
 	rm -rf runs build firmware/build .pytest_cache .hypothesis

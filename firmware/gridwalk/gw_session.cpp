@@ -94,7 +94,11 @@ void send(uint8_t seq, uint8_t type, const uint8_t *payload, uint8_t len, bool i
   }
 }
 
+bool framed;  // a host spoke frames since the last reset: only then do EVENT frames go out (a serial monitor
+              // shows text only)
+
 void event() {
+  if (!framed) return;
   uint8_t p[GWL_STATUS_BYTES];
   status_payload(p);
   send(event_seq++, GWL_T_EVENT, p, sizeof p, false);
@@ -297,6 +301,7 @@ void handle_frame() {
   const uint8_t seq = parser.seq, type = parser.type, len = parser.len;
   const uint8_t *p = parser.payload;
   auto_start = false;  // somebody is talking to the robot: it does not start on its own any more
+  framed = true;
   if (type == GWL_T_HELLO) {
     reply_len = 0;  // a new session: forget the answer kept for repeats
     uint8_t info[1 + GWL_HELLO_INFO_BYTES];

@@ -296,11 +296,56 @@ def _cmd_build(args) -> int:
     return 0
 
 
+def _sim_pty(args) -> int:
+    """`gridwalk firmware sim RUN_DIR --pty`: the built ELF in simavr with its UART on a pty, until Ctrl-C."""
+    import signal
+    import sys
+    import time
+
+    from gridwalk.link.virtual import VirtualRobot
+
+    if not 0 <= args.realtime < float("inf"):
+        raise UserError(f"--realtime: {args.realtime} is not a factor >= 0")
+    if args.limit_ms is not None and not 0 < args.limit_ms < float("inf"):
+        raise UserError(f"--limit-ms: {args.limit_ms} is not a positive number of milliseconds")
+    run = _run_dir(args.run_dir)
+    out = (run / "firmware").resolve()
+    elf = out / f"{SKETCH}.elf"
+    if not elf.is_file():
+        raise UserError(f"{elf} not found: run `gridwalk firmware build {args.run_dir}` first")
+    extra: list[str] = []
+    for r in args.reset_at or []:
+        if not 0 < r < float("inf"):
+            raise UserError(f"--reset-at: {r} is not a positive number of milliseconds")
+        extra += ["--reset-at", str(float(r))]
+    vr = VirtualRobot(elf, out / "virtual", harness(out / "build"), realtime=args.realtime,
+                      limit_ms=args.limit_ms or 3.6e7, extra=tuple(extra)).start()
+    print(vr.port, flush=True)  # the first line: the port to stream to
+    speed = "as fast as it goes" if args.realtime == 0 else f"at most {args.realtime:g}x real time"
+    print(f"virtual robot: {elf.name} in simavr ({speed}); PCA9685 trace, serial log and EEPROM in {vr.out}; "
+          f"Ctrl-C stops it", file=sys.stderr, flush=True)
+    stop = {"now": False}
+
+    def _stop(*_):
+        stop["now"] = True
+
+    old = signal.signal(signal.SIGTERM, _stop)
+    try:
+        while vr.alive() and not stop["now"]:
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        s = vr.stop()
+    print(f"virtual robot stopped after {s.get('sim_ms', 0) / 1000:.1f} s simulated, "
+          f"{s.get('pca9685', {}).get('bursts', 0)} pose bursts", file=sys.stderr)
+    return 0
+
+
 def _cmd_sim(args) -> int:
     if args.pty:
-        from gridwalk.link.cli import run_virtual
-
-        return run_virtual(args)
+        return _sim_pty(args)
     if args.limit_ms is not None and not 0 < args.limit_ms < float("inf"):
         raise UserError(f"--limit-ms: {args.limit_ms} is not a positive number of milliseconds")
     sim(args.run_dir, limit_ms=args.limit_ms)

@@ -1,4 +1,5 @@
-"""avr-gcc builds: the paper plan and a 256-step plan within half the UNO's flash and SRAM; any valid
+"""avr-gcc builds: the paper plan and a 256-step plan within 75 % of the UNO's flash and half its SRAM (the
+budget with the serial link in; static SRAM, the stack needs the rest); any valid
 plan's header compiles; a header whose arrays disagree with its lengths does not."""
 import random
 
@@ -8,7 +9,7 @@ from fwhelpers import FIXTURES, header_for, make, random_plan
 
 from gridwalk import firmware as fwmod
 
-BUDGET_FLASH = fwmod.FLASH_USABLE // 2
+BUDGET_FLASH = fwmod.FLASH_USABLE * 3 // 4
 BUDGET_SRAM = fwmod.SRAM // 2
 
 

@@ -135,7 +135,7 @@ FAULTS = Faults(drop=0.004, corrupt=0.004, duplicate=0.004, reorder=0.004, delay
 
 def test_fifty_fault_injected_streams(fast, tmp_path):
     trials = [run_trial(fast["elf"], fast["harness"], tmp_path / f"t{i}", fast["profile"], fast["hash"], 1000 + i,
-                        FAULTS, give_up_after=3.0, max_steps=2) for i in range(50)]
+                        FAULTS, give_up_after=3.0, max_steps=2, max_count=1) for i in range(50)]
     bad = [t for t in trials if t.verdict in ("doubled", "skipped")]
     assert not bad, bad
     for t in trials:

@@ -1,12 +1,11 @@
-"""`gridwalk stream RUN_DIR --port PORT`, `gridwalk robot status|do --port PORT` and the virtual robot of
-`gridwalk firmware sim RUN_DIR --pty`. The protocol is in docs/protocol.md."""
+"""`gridwalk stream RUN_DIR --port PORT` and `gridwalk robot status|do --port PORT`. The protocol is in
+docs/protocol.md; the virtual robot (`gridwalk firmware sim RUN_DIR --pty`) is gridwalk.link.virtual."""
 
 from __future__ import annotations
 
 import json
 import math
 import random
-import signal
 import sys
 import time
 from pathlib import Path
@@ -150,46 +149,6 @@ def cmd_robot_do(args) -> int:
         raise UserError(f"do {command!r}: no final answer from the robot within {timeout:g} s")
     finally:
         link.close()
-
-
-def run_virtual(args) -> int:
-    """`gridwalk firmware sim RUN_DIR --pty`: the built ELF in simavr on a pty until Ctrl-C."""
-    from gridwalk import firmware as fwmod
-    from gridwalk.link.virtual import VirtualRobot
-
-    if not (0 <= args.realtime < float("inf")):
-        raise UserError(f"--realtime: {args.realtime} is not a factor >= 0")
-    run = fwmod._run_dir(args.run_dir)
-    out = (run / "firmware").resolve()
-    elf = out / f"{fwmod.SKETCH}.elf"
-    if not elf.is_file():
-        raise UserError(f"{elf} not found: run `gridwalk firmware build {args.run_dir}` first")
-    harness = fwmod.harness(out / "build")
-    extra = []
-    for r in args.reset_at or []:
-        extra += ["--reset-at", str(float(r))]
-    vr = VirtualRobot(elf, out / "virtual", harness, realtime=args.realtime,
-                      limit_ms=args.limit_ms or 3.6e7, extra=tuple(extra)).start()
-    print(vr.port, flush=True)
-    print(f"virtual robot: {elf.name} in simavr ({'as fast as it goes' if args.realtime == 0 else f'{args.realtime:g}x real time'}); "
-          f"PCA9685 trace, serial log and EEPROM in {vr.out}; Ctrl-C stops it", file=sys.stderr, flush=True)
-    stop = {"now": False}
-
-    def _stop(*_):
-        stop["now"] = True
-
-    old = signal.signal(signal.SIGTERM, _stop)
-    try:
-        while vr.alive() and not stop["now"]:
-            time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        signal.signal(signal.SIGTERM, old)
-        s = vr.stop()
-    print(f"virtual robot stopped after {s.get('sim_ms', 0) / 1000:.1f} s simulated, "
-          f"{s.get('pca9685', {}).get('bursts', 0)} pose bursts", file=sys.stderr)
-    return 0
 
 
 def register(subparsers) -> None:
