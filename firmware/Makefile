@@ -1,28 +1,25 @@
-# gridwalk firmware: a plain Makefile for the Arduino UNO (ATmega328P, 16 MHz).
+# gridwalk firmware: a plain Makefile for the Arduino UNO (the board of toolchain.mk).
 #
-#   make PLAN_DIR=DIR_WITH_dataArray.h [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=3000]
+#   make [PLAN_DIR=DIR_WITH_dataArray.h] [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=3000]
 #   make size        flash and SRAM use of the built ELF
 #   make host        the motion core built with the host g++ (build/host/gw_host)
 #   make harness     the simavr harness (build/gw_sim)
-#   make test        toolchain check + build + host tests + simavr check (pytest tests/firmware)
 #   make flash PORT=/dev/ttyACM0
 #
-# It builds the sketch in gridwalk/ against Debian's ArduinoCore-avr (package arduino-core-avr) so the
-# very same sources also open in the Arduino IDE / arduino-cli. Without PROFILE_DIR, gw_profile.h is
-# generated from PROFILE (default: the package's default robot profile) by `gridwalk robot export`.
+# It builds the sketch in gridwalk/ against Debian's ArduinoCore-avr so the very same sources also open in the
+# Arduino IDE / arduino-cli. Without PLAN_DIR, dataArray.h is the paper's 4x4 run (`gridwalk run --map 4x4`);
+# without PROFILE_DIR, gw_profile.h is generated from PROFILE (default: the default robot profile). The tests
+# (pytest tests/firmware) and `gridwalk firmware build` always pass both.
 
-MCU            ?= atmega328p
-F_CPU          ?= 16000000L
-ARDUINO_DIR    ?= /usr/share/arduino/hardware/arduino/avr
+include $(dir $(lastword $(MAKEFILE_LIST)))toolchain.mk
+
 BUILD          ?= build
-TOP            := $(abspath ..)
-PYTHON         ?= $(firstword $(wildcard $(TOP)/.venv/bin/python) python3)
-PLAN_DIR       ?= $(TOP)/tests/firmware/fixtures/paper
+PYTHON         ?= $(firstword $(wildcard $(abspath ..)/.venv/bin/python) python3)
+PLAN_DIR       ?= $(BUILD)/plan
 PROFILE        ?=
 PROFILE_DIR    ?= $(BUILD)/profile
 START_DELAY_MS ?= 3000
 PORT           ?= /dev/ttyACM0
-BAUD_UPLOAD    ?= 115200
 
 CC      = avr-gcc
 CXX     = avr-g++
@@ -35,7 +32,7 @@ SKDIR   ?= $(SKETCH)
 CORE    := $(ARDUINO_DIR)/cores/arduino
 VARIANT := $(ARDUINO_DIR)/variants/standard
 
-DEFS    := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
+DEFS    := -mmcu=$(MCU) -DF_CPU=$(F_CPU)L -DARDUINO=10807 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
            -DDECIMAL_DIG=__DECIMAL_DIG__
 CORE_INC := -I$(CORE) -I$(VARIANT)
 OPT     := -Os -g -ffunction-sections -fdata-sections -flto
@@ -57,17 +54,19 @@ SK_OBJ   := $(BUILD)/sketch/$(SKETCH).ino.o $(patsubst $(SKDIR)/%.cpp,$(BUILD)/s
 ELF := $(BUILD)/$(SKETCH).elf
 HEX := $(BUILD)/$(SKETCH).hex
 
-.PHONY: all size host harness test clean flash flash-cmd check-toolchain profile toolchain
+.PHONY: all size host harness clean flash flash-cmd check-toolchain profile
 .DELETE_ON_ERROR:
 
 all: $(HEX)
 
 check-toolchain:
-	@command -v $(CC) >/dev/null || { echo "avr-gcc missing: apt-get install gcc-avr avr-libc binutils-avr"; exit 1; }
-	@test -f $(CORE)/Arduino.h || { echo "Arduino core missing: apt-get install arduino-core-avr"; exit 1; }
-	@test -f $(abspath $(PLAN_DIR))/dataArray.h || { echo "no dataArray.h in PLAN_DIR=$(PLAN_DIR)"; exit 1; }
+	@command -v $(CC) >/dev/null || { echo "avr-gcc missing: install the Debian packages $(APT_PKGS)"; exit 1; }
+	@test -f $(CORE)/Arduino.h || { echo "Arduino core missing at $(CORE): install the Debian packages $(APT_PKGS)"; exit 1; }
 
-# --- generated robot tables (only when PROFILE_DIR was not given) ---
+# --- generated inputs (only when PLAN_DIR / PROFILE_DIR were not given) ---
+$(BUILD)/plan/dataArray.h:
+	@mkdir -p $(BUILD)
+	$(PYTHON) -m gridwalk run --map 4x4 --out $(abspath $(BUILD)/plan) >/dev/null
 $(BUILD)/profile/gw_profile.h:
 	@mkdir -p $(dir $@)
 	$(PYTHON) -m gridwalk robot export $(if $(PROFILE),$(abspath $(PROFILE))) --out $(abspath $(BUILD)/profile) >/dev/null
@@ -89,7 +88,7 @@ $(BUILD)/core.a: $(CORE_OBJ)
 	$(AR) rcs $@ $^
 
 # --- the sketch ---
-HDR_DEPS = $(SK_HDRS) $(abspath $(PLAN_DIR))/dataArray.h $(PROFILE_DIR)/gw_profile.h
+HDR_DEPS = $(SK_HDRS) $(PLAN_DIR)/dataArray.h $(PROFILE_DIR)/gw_profile.h
 
 $(BUILD)/sketch/$(SKETCH).ino.o: $(SKDIR)/$(SKETCH).ino $(HDR_DEPS) | check-toolchain
 	@mkdir -p $(dir $@)
@@ -118,26 +117,14 @@ host: $(BUILD)/host/gw_host
 # --- simavr harness ---
 $(BUILD)/gw_sim: harness/gw_sim.c
 	@mkdir -p $(dir $@)
-	cc -O2 -Wall -Wextra -o $@ $< -lsimavr -lm
+	cc -O2 -Wall -Wextra '-DGW_SIM_MCU="$(MCU)"' -DF_CPU_HZ=$(F_CPU)UL -o $@ $< -lsimavr -lm
 harness: $(BUILD)/gw_sim
-
-# --- tests: everything the pytest suite for the firmware checks ---
-# Installs the AVR toolchain, simavr and the Arduino core when missing (Debian; root or sudo).
-TOOL_PKGS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev arduino-core-avr
-SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
-toolchain:
-	@missing=$$(for p in $(TOOL_PKGS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
-	if [ -n "$$missing" ]; then echo "installing: $$missing"; \
-	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; fi
-
-test: toolchain
-	cd $(TOP) && $(PYTHON) -m pytest -q tests/firmware
 
 # --- upload to a real UNO (optiboot, 115200 baud) ---
 flash-cmd:
-	@echo avrdude -c arduino -p $(MCU) -P $(PORT) -b $(BAUD_UPLOAD) -D -U flash:w:$(HEX):i
+	@echo $(AVRDUDE)
 flash: $(HEX)
-	avrdude -c arduino -p $(MCU) -P $(PORT) -b $(BAUD_UPLOAD) -D -U flash:w:$(HEX):i
+	$(AVRDUDE)
 
 clean:
 	rm -rf $(BUILD)

@@ -1,11 +1,12 @@
-"""dataArray.h compiles for the AVR (avr-g++ -mmcu=atmega328p) and for the host (g++), and holds the plan."""
+"""dataArray.h compiles for the AVR (avr-g++ for the UNO's MCU) and for the host (g++), and holds the plan."""
 
 import shutil
 import subprocess
 
 import pytest
 
-from gridwalk.export.header import render_header
+from gridwalk.firmware import toolchain
+from gridwalk.export.data_array import render_header
 from gridwalk.grid import Grid
 from gridwalk.motion import plan_motion as _plan_motion
 from gridwalk.route import table1_coords
@@ -69,11 +70,11 @@ def test_host_gpp_compiles_and_reads_the_plan(tmp_path):
 def test_avr_gpp_compiles_it_into_flash(tmp_path):
     avr = shutil.which("avr-g++")
     if avr is None:
-        pytest.fail("avr-g++ missing: `make test` installs gcc-avr (run it, or apt-get install gcc-avr avr-libc)")
+        pytest.fail("avr-g++ missing: `make test` installs it (make apt)")
     (tmp_path / "dataArray.h").write_text(paper_header())
     (tmp_path / "main.cpp").write_text(AVR_MAIN)
     elf = tmp_path / "m.elf"
-    subprocess.run([avr, "-mmcu=atmega328p", "-Os", "-std=gnu++11", "-Wall", "-Werror", "-o", str(elf),
+    subprocess.run([avr, f"-mmcu={toolchain('MCU')}", "-Os", "-std=gnu++11", "-Wall", "-Werror", "-o", str(elf),
                     str(tmp_path / "main.cpp")], check=True)
     # The plan sits in flash (.text/.progmem), not in SRAM (.data).
     size = subprocess.run(["avr-size", "-A", str(elf)], check=True, capture_output=True, text=True).stdout
@@ -86,3 +87,25 @@ def test_header_refuses_empty_or_inconsistent_input():
         render_header([], [(0, 0)], [(0, 0)], [])
     with pytest.raises(ValueError):
         render_header([1], [(0, 0)], [(0, 0)], plan_motion([1]))
+
+
+@pytest.mark.parametrize("first", ["dataArray.h", "gw_profile.h"])
+def test_both_headers_share_one_preamble(tmp_path, first):
+    """dataArray.h and gw_profile.h carry the same preamble, read once, so they include in either order."""
+    from gridwalk.export.robot_tables import export
+    from gridwalk.robot import load_profile
+
+    gpp = shutil.which("g++")
+    if gpp is None:
+        pytest.skip("no g++ on this machine")
+    export(load_profile(), tmp_path, golden=False)
+    (tmp_path / "dataArray.h").write_text(paper_header())
+    def pre(text):
+        return text[text.index("/* The preamble"):text.index("#endif /* GW_PREAMBLE */")]
+
+    assert pre((tmp_path / "dataArray.h").read_text()) == pre((tmp_path / "gw_profile.h").read_text())
+    second = "gw_profile.h" if first == "dataArray.h" else "dataArray.h"
+    (tmp_path / "both.cpp").write_text(f'#include "{first}"\n#include "{second}"\n'
+                                       "int main(void) { return gw_plan_prim[0] + GW_GAIT_STAND - GW_PRIM_COUNT; }\n")
+    subprocess.run([gpp, "-std=c++11", "-Wall", "-Wextra", "-Werror", "-I", str(tmp_path), "-o",
+                    str(tmp_path / "both"), str(tmp_path / "both.cpp")], check=True)

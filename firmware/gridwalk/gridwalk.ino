@@ -112,7 +112,7 @@ static void wait_for_start() {
 void setup() {
   Serial.begin(GW_BAUD);
   map_channels();
-  uint8_t err = pca.begin(GWR_I2C_ADDRESS, GWR_PCA_PRESCALE, GW_I2C_HZ);
+  uint8_t err = pca.begin(GW_PCA9685_ADDR, GW_PCA9685_PRESCALE, GW_I2C_HZ);
   if (err) fail_i2c(err);
   float neutral[GW_NJ];
   gw_neutral_deg(neutral);

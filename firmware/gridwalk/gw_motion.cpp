@@ -14,15 +14,15 @@ static inline float clampf(float v, float lo, float hi) { return v < lo ? lo : (
 static bool leg_ik(uint8_t leg, float dx, float dy, float dz, float th[3]) {
   const bool left = gwr_leg_is_left(leg);
   const bool front = gwr_leg_is_front(leg);
-  const float den = GWR_HEIGHT0_MM - dz;
+  const float den = GW_HEIGHT0_MM - dz;
   if (!(den > 0.0f)) return false;
-  const float psi = atanf((left ? (GWR_TOE_OUT_MM + dy) : (GWR_TOE_OUT_MM - dy)) / den);
-  const float gamma = left ? psi - GWR_GAMMA0_RAD : GWR_GAMMA0_RAD - psi;
-  const float A = GWR_L0_MM - dz / cosf(psi);
+  const float psi = atanf((left ? (GW_TOE_OUT_MM + dy) : (GW_TOE_OUT_MM - dy)) / den);
+  const float gamma = left ? psi - GW_GAMMA0_RAD : GW_GAMMA0_RAD - psi;
+  const float A = GW_L0_MM - dz / cosf(psi);
   if (!(A > 0.0f)) return false;
   const float L = sqrtf(A * A + dx * dx);
-  if (!(L <= GWR_LEG_LENGTH_MAX_MM)) return false;
-  float c = L / (2.0f * GWR_SEGMENT_MM);
+  if (!(L <= GW_LEG_LENGTH_MAX_MM)) return false;
+  float c = L / (2.0f * GW_SEGMENT_MM);
   if (c > 1.0f) c = 1.0f;
   const float beta = 2.0f * acosf(c);
   const float swing = asinf(dx / L);
@@ -33,7 +33,7 @@ static bool leg_ik(uint8_t leg, float dx, float dy, float dz, float th[3]) {
 }
 
 void gw_ik_deg(const GwFeet off, float deg[GW_NJ]) {
-  const float theta0[3] = {GWR_ALPHA0_RAD, GWR_BETA0_RAD, 0.0f};
+  const float theta0[3] = {GW_ALPHA0_RAD, GW_BETA0_RAD, 0.0f};
   for (uint8_t leg = 0; leg < 4; leg++) {
     float th[3];
     bool ok = leg_ik(leg, off[0][leg], off[1][leg], off[2][leg], th);
@@ -53,7 +53,7 @@ void gw_ik_deg(const GwFeet off, float deg[GW_NJ]) {
 }
 
 uint16_t gw_deg_to_counts(float deg) {
-  const float x = (float)GWR_COUNT_0DEG + (float)(GWR_COUNT_180DEG - GWR_COUNT_0DEG) * deg / 180.0f;
+  const float x = (float)GW_PWM_COUNT_0DEG + (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG) * deg / 180.0f;
   const float r = floorf(x + 0.5f);
   if (r <= 0.0f) return 0;
   if (r >= 4095.0f) return 4095;
@@ -80,7 +80,7 @@ void GwMover::reset(const float deg[GW_NJ], uint32_t t_rel) {
 
 uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
   // n = max(1, round(T / tick)), in integers (half up)
-  uint16_t n = (uint16_t)(((uint32_t)T + GWR_TICK_MS / 2) / GWR_TICK_MS);
+  uint16_t n = (uint16_t)(((uint32_t)T + GW_TICK_MS / 2) / GW_TICK_MS);
   if (n < 1) n = 1;
   const uint32_t t0 = t_;
   float deg[GW_NJ];

@@ -28,10 +28,6 @@ enum {
   GW_PCA_MODE2_OUTDRV = 0x04
 };
 
-// prescale = round(osc / (4096 * f)) - 1, in integers (usable in constant expressions).
-#define GW_PCA_PRESCALE_FOR(osc_hz, f_hz) \
-  ((uint8_t)((((uint32_t)(osc_hz)) + 2048UL * (uint32_t)(f_hz)) / (4096UL * (uint32_t)(f_hz)) - 1))
-
 class GwPca9685 {
  public:
   // Sets up the TWI at scl_hz and the chip: sleep, prescale, wake, auto-increment, totem-pole outputs.

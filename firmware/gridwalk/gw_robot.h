@@ -1,5 +1,5 @@
-// gridwalk firmware: the one place that reads the generated robot tables (gw_profile.h, from
-// `gridwalk robot export`). Everything else uses these accessors, so no robot number is typed in C.
+// gridwalk firmware: accessors of the generated robot tables (gw_profile.h, written by gridwalk). No robot
+// number is typed in C: the scalars are used by their gw_profile.h names, the flash tables through these.
 #ifndef GW_ROBOT_H
 #define GW_ROBOT_H
 
@@ -8,50 +8,28 @@
 #include "gw_profile.h"
 #include "gw_pca9685.h"
 
-#if defined(__AVR__)
 static inline uint8_t gwr_read_u8(const uint8_t *p) { return GW_READ_U8(p); }
 static inline uint16_t gwr_read_u16(const uint16_t *p) { return GW_READ_U16(p); }
+#if defined(__AVR__)
 #define GWR_PRIM_NAME(code) ((const __FlashStringHelper *)gw_prim_name(code))
 #else
-static inline uint8_t gwr_read_u8(const uint8_t *p) { return GW_READ_U8(p); }
-static inline uint16_t gwr_read_u16(const uint16_t *p) { return GW_READ_U16(p); }
 #define GWR_PRIM_NAME(code) (gw_prim_name(code))
 #endif
 
-// --- geometry ---
-#define GWR_SEGMENT_MM GW_SEGMENT_MM
-#define GWR_L0_MM GW_L0_MM
-#define GWR_TOE_OUT_MM GW_TOE_OUT_MM
-#define GWR_HEIGHT0_MM GW_HEIGHT0_MM
-#define GWR_GAMMA0_RAD GW_GAMMA0_RAD
-#define GWR_ALPHA0_RAD GW_ALPHA0_RAD
-#define GWR_BETA0_RAD GW_BETA0_RAD
-#define GWR_LEG_LENGTH_MAX_MM GW_LEG_LENGTH_MAX_MM
 static inline bool gwr_leg_is_front(uint8_t leg) { return GW_READ_U8(&gw_leg_is_front[leg]) != 0; }
 static inline bool gwr_leg_is_left(uint8_t leg) { return GW_READ_U8(&gw_leg_is_left[leg]) != 0; }
-
-// --- servos and PWM ---
 static inline uint8_t gwr_channel(uint8_t j) { return GW_READ_U8(&gw_servo_channel[j]); }
 static inline int8_t gwr_sign(uint8_t j) { return GW_READ_I8(&gw_servo_sign[j]); }
 static inline float gwr_neutral_deg(uint8_t j) { return GW_READ_F32(&gw_servo_neutral_deg[j]); }
 static inline float gwr_trim_deg(uint8_t j) { return GW_READ_F32(&gw_servo_trim_deg[j]); }
 static inline float gwr_min_deg(uint8_t j) { return GW_READ_F32(&gw_servo_min_deg[j]); }
 static inline float gwr_max_deg(uint8_t j) { return GW_READ_F32(&gw_servo_max_deg[j]); }
-#define GWR_COUNT_0DEG GW_PWM_COUNT_0DEG
-#define GWR_COUNT_180DEG GW_PWM_COUNT_180DEG
-#define GWR_I2C_ADDRESS GW_PCA9685_ADDR
-// The PCA9685's oscillator: the profile's [pwm].oscillator_hz (datasheet 25 MHz, or a measured value).
-#ifndef GW_PCA9685_OSC_HZ
-#error "gw_profile.h has no GW_PCA9685_OSC_HZ: regenerate it with `gridwalk robot export`"
+#ifndef GW_PCA9685_PRESCALE
+#error "gw_profile.h has no GW_PCA9685_PRESCALE: regenerate it (gridwalk firmware build, or gridwalk robot export)"
 #endif
-#define GWR_PCA_OSC_HZ ((float)GW_PCA9685_OSC_HZ)
-// prescale = round(osc / (4096 f)) - 1 (a compile-time constant)
-#define GWR_PCA_PRESCALE ((uint8_t)((int)((GWR_PCA_OSC_HZ) / (4096.0f * (GW_PCA9685_FREQ_HZ)) + 0.5f) - 1))
-#define GWR_TICK_MS GW_TICK_MS
 
-// --- gaits: codes 0..GWR_PRIM_COUNT-1 are the primitives, GWR_GAIT_STAND the neutral stand ---
-#define GWR_PRIM_COUNT GW_GAIT_STAND
-#define GWR_GAIT_STAND GW_GAIT_STAND
+// --- gaits: codes 0..GW_PRIM_COUNT-1 are the primitives, GW_GAIT_STAND the neutral stand ---
+static_assert(GW_GAIT_STAND == GW_PRIM_COUNT, "gw_profile.h: the stand gait must follow the primitives");
 static inline uint8_t gwr_gait_moves(uint8_t g) { return g < GW_GAIT_COUNT ? (uint8_t)GW_READ_U16(&gw_gait_moves[g]) : 0; }
 static inline uint16_t gwr_gait_move(uint8_t g, uint8_t m, float off[3][4]) {
   const uint16_t i = (uint16_t)(GW_READ_U16(&gw_gait_first[g]) + m);

@@ -8,7 +8,6 @@
 static_assert(GW_PLAN_LEN >= 1, "dataArray.h: the motion plan is empty");
 static_assert(sizeof(gw_plan_prim) / sizeof(gw_plan_prim[0]) == GW_PLAN_LEN, "gw_plan_prim size != GW_PLAN_LEN");
 static_assert(sizeof(gw_plan_count) / sizeof(gw_plan_count[0]) == GW_PLAN_LEN, "gw_plan_count size != GW_PLAN_LEN");
-static_assert(GW_PRIM_COUNT == GWR_PRIM_COUNT, "dataArray.h and gw_profile.h disagree on the primitives");
 static_assert(GW_N_JOINTS == GW_NJ, "gw_profile.h: not a 12-servo robot");
 
 uint16_t gw_plan_len() { return GW_PLAN_LEN; }
@@ -53,7 +52,7 @@ uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv) {
   }
   // Stand still in neutral: every gait of a valid profile ends there already, then this is a no-op.
   if (!same_counts(mv.pose(), neutral)) {
-    err = gw_gait_call(io, mv, GWR_GAIT_STAND);
+    err = gw_gait_call(io, mv, GW_GAIT_STAND);
     if (err) return err;
   }
   return GW_RUN_OK;

@@ -1,5 +1,5 @@
 /*
- * gw_sim: run the gridwalk firmware ELF in simavr (ATmega328P, 16 MHz) with a
+ * gw_sim: run the gridwalk firmware ELF in simavr (the MCU and clock of toolchain.mk) with a
  * virtual PCA9685 on the TWI bus and capture the UART.
  *
  *   gw_sim FIRMWARE.elf [options]
@@ -29,7 +29,10 @@
 #include <simavr/avr_twi.h>
 #include <simavr/avr_uart.h>
 
-#define F_CPU_HZ 16000000UL
+/* The board: the Makefile passes the MCU name and clock of firmware/toolchain.mk (GW_SIM_MCU, F_CPU_HZ). */
+#if !defined(GW_SIM_MCU) || !defined(F_CPU_HZ)
+#error "build gw_sim with the firmware Makefile (make harness): it passes the MCU and clock of toolchain.mk"
+#endif
 #define MAX_SENDS 8
 #define MAX_LINES 4096
 #define LINE_MAX_LEN 120
@@ -283,8 +286,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "gw_sim: cannot read %s\n", elf);
         return 2;
     }
-    avr = avr_make_mcu_by_name("atmega328p");
-    if (!avr) { fprintf(stderr, "gw_sim: no atmega328p core\n"); return 2; }
+    avr = avr_make_mcu_by_name(GW_SIM_MCU);
+    if (!avr) { fprintf(stderr, "gw_sim: no " GW_SIM_MCU " core\n"); return 2; }
     avr_init(avr);
     avr->log = 0;
     fw.frequency = F_CPU_HZ;

@@ -42,10 +42,10 @@ static int cmd_info() {
   uint16_t c[GW_NJ];
   gw_neutral_deg(deg);
   gw_pose_counts(deg, c);
-  printf("tick_ms %u\nneutral", (unsigned)GWR_TICK_MS);
+  printf("tick_ms %u\nneutral", (unsigned)GW_TICK_MS);
   for (int j = 0; j < GW_NJ; j++) printf(" %u", c[j]);
   printf("\n");
-  for (uint8_t g = 0; g <= GWR_PRIM_COUNT; g++) printf("gait %u %s moves %u\n", g, GWR_PRIM_NAME(g), gw_gait_len(g));
+  for (uint8_t g = 0; g <= GW_PRIM_COUNT; g++) printf("gait %u %s moves %u\n", g, GWR_PRIM_NAME(g), gw_gait_len(g));
   printf("plan_len %u\n", gw_plan_len());
   return 0;
 }
@@ -69,7 +69,7 @@ static int cmd_ik() {
 }
 
 static int cmd_gait(int code, int count) {
-  if (code < 0 || code > GWR_PRIM_COUNT) {
+  if (code < 0 || code > GW_PRIM_COUNT) {
     fprintf(stderr, "gw_host: gait code %d out of range\n", code);
     return 2;
   }

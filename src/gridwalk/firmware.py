@@ -6,48 +6,70 @@ build  copies the sketch (firmware/gridwalk/) with the run's dataArray.h and the
 sim    runs that very ELF in simavr (firmware/harness/gw_sim.c: virtual PCA9685 at the profile's address,
        UART capture), writes RUN_DIR/firmware/sim/{trace.csv,serial.log,summary.json}, and checks the poses
        against gridwalk.robot.plan_poses of the run's plan.
-flash  uploads RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude (optiboot: -c arduino -b 115200).
+flash  uploads RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude (the command of firmware/toolchain.mk).
+
+The board and toolchain facts (MCU, clock, memory, Debian packages, avrdude line) are read from
+firmware/toolchain.mk, which the Makefiles include too.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import os
 import re
 import shutil
 import subprocess
 import tomllib
 from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 from gridwalk.errors import UserError
 from gridwalk.runs import atomic_dir
 
-MCU = "atmega328p"
-FLASH_USABLE = 32256  # UNO: 32 KB minus the 512 B optiboot bootloader
-SRAM = 2048
 SIM_START_MS = 100.0  # the simulated "start" line is typed at this time
 SKETCH = "gridwalk"
 
 
 def firmware_dir() -> Path:
-    """The firmware sources (sketch, Makefile, harness): the repository's firmware/ folder."""
-    env = os.environ.get("GRIDWALK_FIRMWARE_DIR")
-    d = Path(env) if env else Path(__file__).resolve().parents[2] / "firmware"
+    """The firmware sources (sketch, Makefile, toolchain.mk, harness, host build): package data of gridwalk
+    (`gridwalk/firmware_sources`, in a checkout a symlink to the repository's firmware/)."""
+    d = Path(str(resources.files("gridwalk") / "firmware_sources"))
     if not (d / "Makefile").is_file() or not (d / SKETCH / f"{SKETCH}.ino").is_file():
-        raise UserError(f"firmware sources not found at {d} (set GRIDWALK_FIRMWARE_DIR to the repository's firmware/)")
+        raise UserError(f"firmware sources not found at {d} (a broken gridwalk install: reinstall it)")
     return d
 
 
-def have_toolchain() -> str | None:
-    """None if avr-gcc, the Arduino core and simavr are present, else what is missing."""
-    missing = [t for t in ("avr-gcc", "avr-size", "avr-objcopy") if not shutil.which(t)]
-    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
-        missing.append("arduino-core-avr")
-    if not Path("/usr/include/simavr/sim_avr.h").is_file():
-        missing.append("libsimavr-dev")
-    return ", ".join(missing) or None
+@lru_cache(maxsize=4)
+def _toolchain_lines(path: Path) -> dict[str, str]:
+    out = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^([A-Z_][A-Z0-9_]*)\s*:?=\s*(.*?)\s*$", line)
+        if m:
+            out[m.group(1)] = m.group(2)
+    return out
+
+
+def _expand(text: str, facts: dict[str, str], values: dict, depth: int = 0) -> str:
+    def one(m):
+        key = m.group(1)
+        if key in values:
+            return str(values[key])
+        if key in facts and depth < 8:
+            return _expand(facts[key], facts, values, depth + 1)
+        raise UserError(f"firmware/toolchain.mk: $({key}) is not defined")
+
+    return re.sub(r"\$\(([A-Z_][A-Z0-9_]*)\)", one, text)
+
+
+def toolchain(name: str, **values) -> str:
+    """A fact of firmware/toolchain.mk ("MCU", "APT_PKGS", ...), its $(NAME) references expanded; `values` fill
+    in names the file leaves to the caller (PORT, HEX)."""
+    facts = _toolchain_lines(firmware_dir() / "toolchain.mk")
+    if name not in facts:
+        raise UserError(f"firmware/toolchain.mk has no {name}")
+    return _expand(facts[name], facts, values)
 
 
 def _run_dir(path: str) -> Path:
@@ -80,11 +102,11 @@ def run_profile(run: Path) -> Path:
 
 
 def export_profile_header(profile: Path, out: Path) -> None:
-    """gw_profile.h (and golden/) for `profile` into `out`: the robot's tables, generated, never typed."""
+    """gw_profile.h for `profile` into `out`: the robot's tables, generated, never typed."""
+    from gridwalk.export.robot_tables import export
     from gridwalk.robot import load_profile
-    from gridwalk.robot.ctables import export
 
-    export(load_profile(profile), out)
+    export(load_profile(profile), out, golden=False)
     if not (out / "gw_profile.h").is_file():
         raise UserError(f"robot export wrote no gw_profile.h into {out}")
 
@@ -104,8 +126,14 @@ class Sizes:
     sram: int
 
     def text(self) -> str:
-        return (f"flash {self.flash} B ({100 * self.flash / FLASH_USABLE:.1f}% of {FLASH_USABLE}), "
-                f"SRAM {self.sram} B ({100 * self.sram / SRAM:.1f}% of {SRAM}, static)")
+        flash, sram = memory()
+        return (f"flash {self.flash} B ({100 * self.flash / flash:.1f}% of {flash}), "
+                f"SRAM {self.sram} B ({100 * self.sram / sram:.1f}% of {sram}, static)")
+
+
+def memory() -> tuple[int, int]:
+    """(usable flash, SRAM) of the board in bytes: flash without the bootloader."""
+    return int(toolchain("FLASH_USABLE")), int(toolchain("SRAM"))
 
 
 def elf_sizes(elf: Path) -> Sizes:
@@ -140,9 +168,10 @@ def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Siz
         for ext in ("elf", "hex"):
             shutil.copy2(out / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
         sizes = elf_sizes(out / f"{SKETCH}.elf")
+        flash, sram = memory()
         (out / "size.json").write_text(json.dumps(
-            {"flash_bytes": sizes.flash, "sram_static_bytes": sizes.sram, "flash_usable": FLASH_USABLE,
-             "sram": SRAM, "start_delay_ms": int(start_delay_ms)}, indent=2) + "\n")
+            {"flash_bytes": sizes.flash, "sram_static_bytes": sizes.sram, "flash_usable": flash,
+             "sram": sram, "start_delay_ms": int(start_delay_ms)}, indent=2) + "\n")
     if not quiet:
         print(f"built {final / (SKETCH + '.hex')}: {sizes.text()}")
     return sizes
@@ -265,12 +294,15 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
     return report
 
 
-def flash_command(hex_path: Path, port: str, baud: int = 115200) -> list[str]:
-    return ["avrdude", "-c", "arduino", "-p", MCU, "-P", port, "-b", str(baud), "-D",
-            "-U", f"flash:w:{hex_path}:i"]
+def flash_command(hex_path: Path, port: str, baud: int | None = None) -> list[str]:
+    """The avrdude command of toolchain.mk, word by word (a port or path with spaces stays one word)."""
+    baud = int(toolchain("BAUD_UPLOAD")) if baud is None else baud
+    facts = _toolchain_lines(firmware_dir() / "toolchain.mk")
+    values = {"PORT": port, "HEX": hex_path, "BAUD_UPLOAD": baud}
+    return [_expand(word, facts, values) for word in facts["AVRDUDE"].split()]
 
 
-def flash(run_path: str, port: str, baud: int = 115200, dry_run: bool = False) -> list[str]:
+def flash(run_path: str, port: str, baud: int | None = None, dry_run: bool = False) -> list[str]:
     run = _run_dir(run_path)
     hexf = (run / "firmware" / f"{SKETCH}.hex").resolve()
     if not hexf.is_file():
@@ -304,7 +336,7 @@ def _cmd_sim(args) -> int:
 
 
 def _cmd_flash(args) -> int:
-    if args.baud <= 0:
+    if args.baud is not None and args.baud <= 0:
         raise UserError(f"--baud: {args.baud} is not a positive baud rate")
     flash(args.run_dir, args.port, baud=args.baud, dry_run=args.dry_run)
     return 0
@@ -325,7 +357,7 @@ def register(subparsers) -> None:
     f = sub.add_parser("flash", help="upload RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude")
     f.add_argument("run_dir", metavar="RUN_DIR")
     f.add_argument("--port", required=True, help="serial port of the UNO, e.g. /dev/ttyACM0")
-    f.add_argument("--baud", type=int, default=115200)
+    f.add_argument("--baud", type=int, default=None, help="upload baud rate (default: the bootloader's)")
     f.add_argument("--dry-run", action="store_true", help="print the avrdude command without running it")
     f.set_defaults(func=_cmd_flash)
 

@@ -15,7 +15,7 @@ import numpy as np
 from gridwalk import __version__
 from gridwalk.config import AUTO, RunConfig, to_toml_dict
 from gridwalk.errors import UserError
-from gridwalk.export.header import render_header
+from gridwalk.export.data_array import render_header
 from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
 from gridwalk.learn.exact import value_iteration

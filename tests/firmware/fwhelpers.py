@@ -13,15 +13,14 @@ import pytest
 from gridwalk import firmware as fwmod
 from gridwalk.primitives import PRIMITIVES
 
-FIXTURES = Path(__file__).parent / "fixtures"
+PAPER_CONFIG = Path(__file__).resolve().parents[2] / "examples" / "paper_4x4.toml"
 FW = fwmod.firmware_dir()
 
 
 def _require_toolchain():
     # Skip ONLY when avr-gcc itself is absent; CI installs it, so there the tests run.
     if not shutil.which("avr-gcc"):
-        pytest.skip("avr-gcc not installed (apt-get install gcc-avr avr-libc binutils-avr simavr libsimavr-dev "
-                    "arduino-core-avr, or `make -C firmware toolchain`)")
+        pytest.skip(f"avr-gcc not installed (`make apt` installs {fwmod.toolchain('APT_PKGS')})")
 
 
 @pytest.fixture(autouse=True)
@@ -40,7 +39,7 @@ def plan_from_header(text: str) -> list[dict]:
 
 def header_for(plan: list[dict]) -> str:
     """dataArray.h for a motion plan through gridwalk's own header writer (issue A)."""
-    from gridwalk.export.header import render_header
+    from gridwalk.export.data_array import render_header
     from gridwalk.motion import MotionStep
 
     steps = [MotionStep(s["primitive"], int(s["count"]), 0, "test") for s in plan]
@@ -63,8 +62,19 @@ def random_plan(rng: random.Random, n: int, max_count: int = 12) -> list[dict]:
     return [{"primitive": rng.choice(PRIMITIVES), "count": rng.randint(1, max_count)} for _ in range(n)]
 
 
-def paper_header() -> str:
-    return (FIXTURES / "paper" / "dataArray.h").read_text()
+@pytest.fixture(scope="session")
+def paper_dir(tmp_path_factory) -> Path:
+    """The paper's run folder, made by `gridwalk run examples/paper_4x4.toml` (never a committed copy)."""
+    from gridwalk.cli import main
+
+    d = tmp_path_factory.mktemp("paper") / "run"
+    assert main(["run", str(PAPER_CONFIG), "--out", str(d)]) == 0
+    return d
+
+
+@pytest.fixture(scope="session")
+def paper_header(paper_dir) -> str:
+    return (paper_dir / "dataArray.h").read_text()
 
 
 @pytest.fixture(scope="session")
@@ -76,9 +86,11 @@ def profile():
 @pytest.fixture(scope="session")
 def profile_dir(tmp_path_factory):
     _require_toolchain()
+    from gridwalk.export.robot_tables import export
+    from gridwalk.robot import load_profile
+
     d = tmp_path_factory.mktemp("profile")
-    from gridwalk.robot import DEFAULT_PROFILE
-    fwmod.export_profile_header(Path(DEFAULT_PROFILE), d)
+    export(load_profile(), d)  # gw_profile.h and golden/
     return d
 
 
@@ -87,10 +99,10 @@ def make(*args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="session")
-def host_tool(tmp_path_factory, profile_dir):
-    """gw_host built with g++ for the paper plan fixture."""
+def host_tool(tmp_path_factory, profile_dir, paper_dir):
+    """gw_host built with g++ for the paper's plan."""
     b = tmp_path_factory.mktemp("host")
-    r = make(f"BUILD={b}", f"PLAN_DIR={FIXTURES / 'paper'}", f"PROFILE_DIR={profile_dir}", "host")
+    r = make(f"BUILD={b}", f"PLAN_DIR={paper_dir}", f"PROFILE_DIR={profile_dir}", "host")
     assert r.returncode == 0, r.stdout + r.stderr
     return b / "host" / "gw_host"
 

@@ -4,12 +4,11 @@ import random
 
 import pytest
 
-from fwhelpers import FIXTURES, header_for, make, random_plan
+from fwhelpers import header_for, make, random_plan
 
 from gridwalk import firmware as fwmod
 
-BUDGET_FLASH = fwmod.FLASH_USABLE // 2
-BUDGET_SRAM = fwmod.SRAM // 2
+BUDGET_FLASH, BUDGET_SRAM = (n // 2 for n in fwmod.memory())
 
 
 def _build(tmp_path, plan_dir, profile_dir, *extra):
@@ -17,14 +16,14 @@ def _build(tmp_path, plan_dir, profile_dir, *extra):
     return r, tmp_path / "b" / "gridwalk.elf"
 
 
-def test_paper_plan_within_budget(tmp_path, profile_dir):
-    r, elf = _build(tmp_path, FIXTURES / "paper", profile_dir)
+def test_paper_plan_within_budget(tmp_path, profile_dir, paper_dir):
+    r, elf = _build(tmp_path, paper_dir, profile_dir)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "b" / "gridwalk.hex").is_file()
     s = fwmod.elf_sizes(elf)
     print(f"paper plan: {s.text()}")
     assert s.flash <= BUDGET_FLASH and s.sram <= BUDGET_SRAM
-    out = make(f"BUILD={tmp_path / 'b'}", f"PLAN_DIR={FIXTURES / 'paper'}", f"PROFILE_DIR={profile_dir}", "size")
+    out = make(f"BUILD={tmp_path / 'b'}", f"PLAN_DIR={paper_dir}", f"PROFILE_DIR={profile_dir}", "size")
     assert "Program:" in out.stdout and "Data:" in out.stdout
 
 

@@ -1,6 +1,7 @@
 """`gridwalk firmware build|sim|flash`: bad input is a one-line error (exit 2); flash runs avrdude for an UNO."""
 import subprocess
 import sys
+from pathlib import Path
 
 from fwhelpers import make_run
 
@@ -29,6 +30,9 @@ def test_build_sim_flash(tmp_path, capsys):
     for f in ("gridwalk.elf", "gridwalk.hex", "size.json", "gridwalk/gridwalk.ino", "gridwalk/dataArray.h",
               "gridwalk/gw_profile.h"):
         assert (run / "firmware" / f).is_file(), f
+    # The sketch folder holds what the IDE compiles: no golden vectors, no calibration figures in a header.
+    assert {p.suffix for p in (run / "firmware" / "gridwalk").iterdir()} <= {".cpp", ".h", ".ino"}
+    assert "MULTIPLIER" not in (run / "firmware" / "gridwalk" / "gw_profile.h").read_text()
     assert main(["firmware", "sim", str(run)]) == 0
     out = capsys.readouterr().out
     assert "-> OK" in out
@@ -37,12 +41,19 @@ def test_build_sim_flash(tmp_path, capsys):
     assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
     cmd = capsys.readouterr().out.strip()
     hexf = (run / "firmware" / "gridwalk.hex").resolve()
-    assert cmd == f"avrdude -c arduino -p atmega328p -P /dev/ttyACM0 -b 115200 -D -U flash:w:{hexf}:i"
+    assert cmd == " ".join(fwmod.flash_command(hexf, "/dev/ttyACM0"))
+    assert f" -b {fwmod.toolchain('BAUD_UPLOAD')} " in cmd
+
+
+def _arg(cmd, flag):
+    return cmd[cmd.index(flag) + 1]
 
 
 def test_flash_command():
-    assert fwmod.flash_command("x.hex", "COM3", 57600) == [
-        "avrdude", "-c", "arduino", "-p", "atmega328p", "-P", "COM3", "-b", "57600", "-D", "-U", "flash:w:x.hex:i"]
+    """toolchain.mk's avrdude line, filled in: an UNO's bootloader, the MCU of the build, the port and the hex."""
+    cmd = fwmod.flash_command(Path("my runs/x.hex"), "COM3", 57600)
+    assert cmd[0] == "avrdude" and _arg(cmd, "-c") == "arduino" and _arg(cmd, "-p") == fwmod.toolchain("MCU")
+    assert (_arg(cmd, "-P"), _arg(cmd, "-b"), _arg(cmd, "-U")) == ("COM3", "57600", "flash:w:my runs/x.hex:i")
 
 
 def test_flash_needs_a_build(tmp_path):

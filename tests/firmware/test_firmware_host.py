@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from fwhelpers import paper_header, parse_stream, plan_from_header, run_host
+from fwhelpers import parse_stream, plan_from_header, run_host
 
 from gridwalk.robot import gait_poses, offsets_to_servos, plan_poses
 from gridwalk.robot.gaits import GAIT_NAMES, gait
@@ -79,8 +79,8 @@ def test_each_gait_stream(host_tool, profile):
         assert np.abs(counts - ref.counts).max() <= 1, name
 
 
-def test_paper_plan_stream(host_tool, profile):
-    plan = plan_from_header(paper_header())
+def test_paper_plan_stream(host_tool, profile, paper_header):
+    plan = plan_from_header(paper_header)
     out = run_host(host_tool, "plan")
     t, counts = parse_stream(out)
     ref = plan_poses(profile, plan)

@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 
-from fwhelpers import make_run, paper_header
+from fwhelpers import make_run
 
 from gridwalk import firmware as fwmod
 
@@ -41,13 +41,13 @@ def _assert_reproduces(s, profile, plan):
     return c
 
 
-def test_paper_plan_in_simavr(tmp_path, profile):
-    run, s, profile, plan = _sim_run(tmp_path, header=paper_header())
+def test_paper_plan_in_simavr(tmp_path, profile, paper_header):
+    run, s, profile, plan = _sim_run(tmp_path, header=paper_header)
     c = _assert_reproduces(s, profile, plan)
     print(f"paper plan: {s['sim_ms'] / 1000:.1f} s simulated in {s['wall_s']:.1f} s "
           f"({s['speed_vs_real_time']:.1f}x real time), exact poses {100 * c['exact_fraction']:.2f}%")
     p = s["pca9685"]
-    assert p["prescale"] == round(25e6 / (4096 * profile.pwm.frequency_hz)) - 1
+    assert p["prescale"] == profile.pwm.prescale
     assert p["mode1"] & 0x20 and not p["mode1"] & 0x10  # auto-increment, awake
     assert p["prescale_ignored"] == 0 and p["nacks"] == 0
     # one burst per pose, every burst the 12 channels at once (power-up neutral + the plan's stream)

@@ -10,9 +10,10 @@ import subprocess
 import numpy as np
 import pytest
 
+from gridwalk.export.robot_tables import export
+from gridwalk.firmware import toolchain
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.robot import GAIT_NAMES, gait, gait_poses, load_profile, offsets_to_servos, solve
-from gridwalk.robot.ctables import export
 
 P = load_profile()
 
@@ -110,7 +111,7 @@ def test_header_compiles_for_the_uno(exported, tmp_path):
                    "volatile float sink;\n"
                    "int main(void) { sink = GW_READ_F32(&gw_move_feet[GW_MOVE_COUNT - 1][2][3]);"
                    " return (int)GW_READ_U8(gw_prim_name(0)); }\n")
-    subprocess.run(["avr-g++", "-mmcu=atmega328p", "-Os", "-std=gnu++11", "-Wall", "-Wextra", "-Werror", "-I",
+    subprocess.run(["avr-g++", f"-mmcu={toolchain('MCU')}", "-Os", "-std=gnu++11", "-Wall", "-Wextra", "-Werror", "-I",
                     str(exported), "-c", str(src), "-o", str(tmp_path / "uno.o")],
                    check=True, capture_output=True, text=True)
 

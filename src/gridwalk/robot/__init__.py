@@ -23,9 +23,9 @@ from gridwalk.robot.poses import PoseStream, gait_poses, plan_duration_s, plan_p
 from gridwalk.robot.profile import DEFAULT_PROFILE, RobotProfile, parse_profile, read_profile
 
 __all__ = [
-    "DEFAULT_PROFILE", "GAIT_NAMES", "check_profile", "read_profile", "Gait", "PoseStream", "RobotProfile", "UnreachableError",
+    "DEFAULT_PROFILE", "GAIT_NAMES", "Gait", "PoseStream", "RobotProfile", "UnreachableError", "check_profile",
     "fk_offsets", "forward_kinematics", "all_gaits", "gait", "gait_duration_s", "gait_poses", "ik_offsets",
     "inverse_kinematics", "joint_to_servo_deg", "load_profile", "neutral_feet", "nominal_motion",
-    "offsets_to_servos", "parse_profile", "plan_duration_s", "plan_poses", "servo_deg_to_counts",
+    "offsets_to_servos", "parse_profile", "plan_duration_s", "plan_poses", "read_profile", "servo_deg_to_counts",
     "servo_deg_to_joint", "solve",
 ]

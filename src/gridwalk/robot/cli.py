@@ -103,7 +103,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_poses(args) -> int:
-    from gridwalk.robot.ctables import stream_csv
+    from gridwalk.export.robot_tables import stream_csv
     from gridwalk.robot.poses import gait_poses
 
     p = _load(args.profile)
@@ -122,7 +122,7 @@ def cmd_poses(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from gridwalk.robot.ctables import export
+    from gridwalk.export.robot_tables import export
 
     p = _load(args.profile)
     try:

@@ -22,6 +22,7 @@ import copy
 import math
 import warnings
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
@@ -38,10 +39,8 @@ JOINT_NAMES = ("alpha", "beta", "gamma")
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
 
-_PACKAGED = Path(__file__).resolve().parent / "profiles" / "paper_quadruped.toml"
-_REPO = Path(__file__).resolve().parents[3] / "robots" / "paper_quadruped.toml"
-# The repository path when running from a checkout (robots/ links to the packaged file), else the packaged file.
-DEFAULT_PROFILE: Path = _REPO if _REPO.is_file() else _PACKAGED
+# The robot profiles ship in the package (in a checkout, robots/ holds symlinks to them).
+DEFAULT_PROFILE: Path = Path(str(resources.files("gridwalk.robot") / "profiles" / "paper_quadruped.toml"))
 
 # The keys of a value written with its provenance: `key = { value = ..., range = [lo, hi], source = "..." }`.
 PROVENANCE_KEYS = ("value", "range", "source")
@@ -108,6 +107,12 @@ class Pwm:
     count_0deg: int
     count_180deg: int
     oscillator_hz: int
+
+    @property
+    def prescale(self) -> int:
+        """The PCA9685 PRESCALE register value for frequency_hz: round(osc / (4096 f)) - 1, halves up
+        (datasheet 7.3.5). The firmware writes this number; it is computed here only."""
+        return math.floor(self.oscillator_hz / (4096.0 * self.frequency_hz) + 0.5) - 1
 
 
 @dataclass(frozen=True)
@@ -375,6 +380,9 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000),
     )
     p.done()
+    if not 3 <= pwm.prescale <= 255:
+        raise p.fail("frequency_hz", f"needs a PCA9685 prescale of {pwm.prescale} with oscillator_hz "
+                     f"{pwm.oscillator_hz}; the chip takes 3..255")
     if pwm.count_180deg <= pwm.count_0deg:
         raise p.fail("count_180deg", f"must be > count_0deg = {pwm.count_0deg}, got {pwm.count_180deg}")
 
