@@ -19,7 +19,7 @@ PACKAGED = Path(__file__).resolve().parents[2] / "src/gridwalk/robot/profiles/pa
 def test_default_profile_is_the_packaged_one_and_robots_links_to_it():
     assert DEFAULT_PROFILE.name == "paper_quadruped.toml"
     assert DEFAULT_PROFILE.resolve() == PACKAGED.resolve()
-    assert (PACKAGED.parents[3] / "robots" / "paper_quadruped.toml").resolve() == PACKAGED.resolve()
+    assert (PACKAGED.parents[4] / "robots" / "paper_quadruped.toml").resolve() == PACKAGED.resolve()
 
 
 def test_paper_robot_matches_robot_md():
