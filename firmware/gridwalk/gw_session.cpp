@@ -176,7 +176,7 @@ uint8_t to_neutral() {
   for (uint8_t j = 0; j < GW_NJ; j++) from[j] = count_deg(held[j]);
   gw_plan_t0 = millis();
   mv->reset(from, 0);
-  return gw_gait_call(*io, *mv, GWR_GAIT_STAND);
+  return gw_gait_call(*io, *mv, GW_GAIT_STAND);
 }
 
 void fault(uint8_t err) {
@@ -313,7 +313,7 @@ void handle_frame() {
     gwl_put32(info + 5, gwl_tables_hash());
     gwl_put16(info + 9, GWL_EE_MAX_STEPS);
     info[11] = GWL_MAX_PAYLOAD;
-    info[12] = GWR_GAIT_STAND + 1;  // step codes: the primitives and the stand
+    info[12] = GW_GAIT_STAND + 1;  // step codes: the primitives and the stand
     gwl_put16(info + 13, GWL_MAX_CALLS);
     send(seq, GWL_T_ACK, info, sizeof info, true);
     reply_seq = seq;

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "firmware"))
-from fwhelpers import FW, _require_toolchain, header_for, paper_header, plan_from_header  # noqa: E402
+from fwhelpers import FW, _require_toolchain, header_for, paper_dir, paper_header, plan_from_header  # noqa: E402,F401
 
 from gridwalk import firmware as fwmod  # noqa: E402
 from gridwalk.robot import DEFAULT_PROFILE, load_profile  # noqa: E402
@@ -43,7 +43,7 @@ def fast_profile(tmp: Path | None = None):
 def build_elf(out: Path, profile, plan: list[dict] | None = None, header: str | None = None,
               start_delay_ms: int = -1) -> Path:
     """The firmware for `profile` with `plan` (or a dataArray.h text) compiled in."""
-    from gridwalk.robot.ctables import export
+    from gridwalk.export.robot_tables import export
 
     _require_toolchain()
     (out / "plan").mkdir(parents=True, exist_ok=True)
@@ -58,8 +58,9 @@ def build_elf(out: Path, profile, plan: list[dict] | None = None, header: str | 
 
 def link_host(out: Path, profile_dir: Path) -> Path:
     _require_toolchain()
-    r = subprocess.run(["make", "--no-print-directory", "-C", str(FW), f"BUILD={out}",
-                        f"PLAN_DIR={FW.parent / 'tests' / 'firmware' / 'fixtures' / 'paper'}",
+    (out / "plan").mkdir(parents=True, exist_ok=True)
+    (out / "plan" / "dataArray.h").write_text(header_for([{"primitive": "forward", "count": 9}]))
+    r = subprocess.run(["make", "--no-print-directory", "-C", str(FW), f"BUILD={out}", f"PLAN_DIR={out / 'plan'}",
                         f"PROFILE_DIR={profile_dir}", "link-host"], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     return out / "host" / "gw_link_host"

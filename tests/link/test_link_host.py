@@ -39,7 +39,7 @@ class Host:
 
 @pytest.fixture(scope="module", params=["shipped", "fast"])
 def host(request, tmp_path_factory):
-    from gridwalk.robot.ctables import export
+    from gridwalk.export.robot_tables import export
 
     prof = load_profile(DEFAULT_PROFILE) if request.param == "shipped" else fast_profile()
     d = tmp_path_factory.mktemp(f"linkhost-{request.param}")

@@ -8,7 +8,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from linkhelpers import build_elf, fast_profile, fast_profile_toml, fwmod, paper_header, plan_from_header
+from linkhelpers import build_elf, fast_profile, fast_profile_toml, fwmod, paper_dir, paper_header, plan_from_header  # noqa: F401
 
 from gridwalk.cli import main
 from gridwalk.link import proto
@@ -39,8 +39,8 @@ def _run_folder(path: Path, plan, toml: Path) -> Path:
     return path
 
 
-def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys):
-    plan = plan_from_header(paper_header())
+def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys, paper_header):
+    plan = plan_from_header(paper_header)
     run = _run_folder(tmp_path / "run", plan, fast["toml"])
     vr = VirtualRobot(fast["elf"], tmp_path / "vr", fast["harness"]).start()
     try:

@@ -14,7 +14,7 @@ from gridwalk.link.proto import fnv1a32
 
 
 def _f32(x: float) -> bytes:
-    from gridwalk.robot.ctables import _f
+    from gridwalk.export.cgen import c_float as _f
 
     return struct.pack("<f", np.float32(float(_f(x)[:-1])))
 
