@@ -33,8 +33,8 @@ def work(tmp_path, monkeypatch):
 def test_run_writes_every_output(work, capsys):
     assert main(["run", "--map", "paper.txt", "--out", "out"]) == 0
     files = sorted(p.name for p in (work / "out").iterdir())
-    assert files == ["config.toml", "dataArray.h", "map.txt", "plan.json", "q_table.csv", "q_table.npy",
-                     "robot.toml", "training.csv"]
+    assert files == ["config.toml", "dataArray.h", "manifest.json", "map.txt", "plan.json", "q_table.csv",
+                     "q_table.npy", "robot.toml", "training.csv"]
     plan = json.loads((work / "out" / "plan.json").read_text())
     assert plan["actions"] == PAPER_ROUTE
     assert plan["map"] == list(PAPER) and plan["start"] == [0, 0] and plan["goal"] == [3, 3]
@@ -76,10 +76,15 @@ def test_config_file_flags_override_and_the_run_reproduces_itself(work):
 
 
 def test_builtin_map_and_a_successful_run_replaces_an_old_folder(work):
-    (work / "out").mkdir()
-    (work / "out" / "stale.txt").write_text("old")
+    assert main(["run", "--map", "4x4", "--out", "out", "--episodes", "500", "--seed", "1"]) == 0
     assert main(["run", "--map", "4x4", "--out", "out", "--episodes", "500"]) == 0
-    assert not (work / "out" / "stale.txt").exists() and (work / "out" / "plan.json").exists()
+    assert json.loads((work / "out" / "plan.json").read_text())["learning"]["seed"] == 0
+    # a folder gridwalk did not write is replaced only on request
+    (work / "other").mkdir()
+    (work / "other" / "stale.txt").write_text("old")
+    assert main(["run", "--map", "4x4", "--out", "other"]) == 2
+    assert main(["run", "--map", "4x4", "--out", "other", "--force"]) == 0
+    assert not (work / "other" / "stale.txt").exists() and (work / "other" / "plan.json").exists()
 
 
 def test_fixed_budget_without_a_safe_route_is_an_error(work, capsys):

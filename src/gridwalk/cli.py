@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import time
@@ -80,9 +81,12 @@ def cmd_run(args) -> int:
     from gridwalk.config import resolve
     from gridwalk.runs import check_out_dir
 
+    from gridwalk.runs import safe_name
+
     cfg = resolve(args.config, _overrides(args))
-    out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
-    check_out_dir(out)
+    out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
+    inputs = (cfg.map, cfg.profile, args.config)
+    check_out_dir(out, force=args.force, inputs=inputs)
     t0 = time.perf_counter()
     console = _console()
     if console is None:
@@ -90,7 +94,7 @@ def cmd_run(args) -> int:
     else:
         with console.status("learning ..."):
             res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
-    plan = pipeline.write(res, out)
+    plan = pipeline.write(res, out, force=args.force, inputs=inputs)
     est = plan["estimated_robot_seconds_by_mode"]
     _say(f"route ({plan['route_length']} moves, shortest {plan['shortest_length']}): {' '.join(plan['actions'])}")
     _say(f"coords: {' '.join(f'({x},{y})' for x, y in plan['coords'])}")
@@ -104,26 +108,45 @@ def cmd_run(args) -> int:
     return 0
 
 
+BATCH_RESERVED = ("summary.csv", "manifest.json")
+
+
+def batch_names(maps) -> list[str]:
+    """One folder name per map: its stem made safe (runs.safe_name), never a batch file's name, unique even on a
+    case-insensitive file system."""
+    from gridwalk.runs import safe_name
+
+    names, used = [], set()
+    for m in maps:
+        stem = safe_name(Path(m).stem)
+        if stem.lower() in BATCH_RESERVED:
+            stem = f"{stem}-map"
+        name, k = stem, 2
+        while name.lower() in used:
+            name, k = f"{stem}-{k}", k + 1
+        used.add(name.lower())
+        names.append(name)
+    return names
+
+
 SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
                    "seconds", "error")
 
 
 def cmd_batch(args) -> int:
     import csv
-    import dataclasses
     import io
 
-    from gridwalk import pipeline
-    from gridwalk.config import resolve, validate
-    from gridwalk.grid import read_map
-    from gridwalk.runs import check_out_dir
+    from gridwalk.config import resolve
+    from gridwalk.runs import atomic_dir, check_out_dir
 
     if not args.maps:
         raise UserError("batch: give at least one map")
     base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
     out = Path(base.out or "runs/batch")
-    check_out_dir(str(out))
-    rows, used, failed = [], set(), 0
+    inputs = (*args.maps, base.profile, args.config)
+    check_out_dir(str(out), force=args.force, inputs=inputs)
+    rows: list = []
     console = _console()
     progress = None
     if console is not None:
@@ -131,17 +154,38 @@ def cmd_batch(args) -> int:
 
         progress = Progress(console=console, transient=True)
         progress.start()
-        task = progress.add_task("maps", total=len(args.maps))
-    for m in args.maps:
-        stem = Path(m).stem or "map"
-        name, k = stem, 2
-        while name in used:
-            name, k = f"{stem}-{k}", k + 1
-        used.add(name)
+        progress.add_task("maps", total=len(args.maps))
+    try:
+        # The batch folder is one atomic folder: its run folders and summary.csv appear together.
+        with atomic_dir(out, kind="batch", force=args.force, inputs=inputs) as tmp:
+            failed = _batch_maps(args.maps, base, tmp, rows, progress)
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
+            (tmp / "summary.csv").write_text(buf.getvalue(), encoding="utf-8")
+    finally:
+        if progress is not None:
+            progress.stop()
+    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+    if failed:
+        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
+def _batch_maps(maps, base, tmp: Path, rows: list, progress) -> int:
+    import dataclasses
+
+    from gridwalk import pipeline
+    from gridwalk.config import validate
+    from gridwalk.grid import read_map
+
+    failed = 0
+    task = progress.task_ids[0] if progress is not None else None
+    for m, name in zip(maps, batch_names(maps)):
         t0 = time.perf_counter()
         try:
             res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
-            plan = pipeline.write(res, str(out / name))
+            plan = pipeline.write(res, str(tmp / name))
             rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
                          plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
         except UserError as e:
@@ -154,19 +198,11 @@ def cmd_batch(args) -> int:
             rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
         if progress is not None:
             progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")
-    if progress is not None:
-        progress.stop()
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".summary.csv.tmp"
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, out / "summary.csv")
-    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
-    if failed:
-        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    return 0
+    return failed
+
+
+FORCE_HELP = ("replace --out even if it holds files gridwalk did not write (never /, the home or current "
+              "folder, a folder with a .git or with the input files)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -177,12 +213,14 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
+    run.add_argument("--force", action="store_true", help=FORCE_HELP)
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
     batch.add_argument("maps", nargs="*", help="map files")
     batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
     _add_run_flags(batch, skip=("--map",))
+    batch.add_argument("--force", action="store_true", help=FORCE_HELP)
     batch.set_defaults(func=cmd_batch)
 
     from gridwalk import firmware
@@ -193,22 +231,57 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _os_error(e: OSError) -> str:
+    """The environment refused (full disk, permissions, read-only file system ...): one line, no traceback."""
+    where = f" ({e.filename})" if e.filename else ""
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left on the device{where}; nothing was written"
+    return f"{e.strerror or e}{where}"
+
+
+def _quiet_stdout() -> None:
+    """After a failed write to stdout, the interpreter's final flush would fail again: point it at /dev/null."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    from gridwalk.runs import Terminated, install_signal_handlers
+
+    if argv is None:
+        argv = sys.argv[1:]
+        install_signal_handlers()  # SIGTERM and SIGHUP clean up like Ctrl-C (only for the real command)
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
             raise UserError("choose a command: run, batch, robot or firmware (see gridwalk --help)")
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return code
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line
         print(f"error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
+        print("error: interrupted; nothing half-written was left", file=sys.stderr)
         return 130
+    except Terminated as t:
+        import signal
+
+        print(f"error: stopped by {signal.Signals(t.signum).name}; nothing half-written was left", file=sys.stderr)
+        return 128 + t.signum
     except BrokenPipeError:
+        _quiet_stdout()
         return 1
+    except OSError as e:
+        if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG) and e.filename is None:
+            _quiet_stdout()  # most likely stdout itself (`> /dev/full`)
+        print(f"error: {' '.join(_os_error(e).split())}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as e:  # a bug of ours: still one line, the traceback on request
         if os.environ.get("GRIDWALK_DEBUG"):
             raise

@@ -56,7 +56,8 @@ def _int(name: str, v, lo: int, hi: int | None = None) -> int:
     if not isinstance(v, int):
         raise UserError(f"{name}: {v!r} is not a whole number")
     if v < lo or (hi is not None and v > hi):
-        raise UserError(f"{name}: {v} is out of range (want {lo}..{hi if hi is not None else ''})".rstrip("."))
+        shown = str(v) if len(str(v)) <= 40 else f"a {len(str(abs(v)))}-digit number"
+        raise UserError(f"{name}: {shown} is out of range (want {lo}..{hi if hi is not None else ''})".rstrip("."))
     return v
 
 
@@ -65,7 +66,7 @@ def _float(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
         raise UserError(f"{name}: {v!r} is not a number")
     try:
         x = float(v)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise UserError(f"{name}: {v!r} is not a number") from None
     if not (x == x) or x < lo or x > hi or (lo_open and x == lo):
         raise UserError(f"{name}: {v!r} is out of range (want {'(' if lo_open else '['}{lo}, {hi}])")
@@ -101,7 +102,7 @@ def validate(cfg: RunConfig) -> RunConfig:
         v = getattr(c, name)
         if v is not None and (not isinstance(v, str) or not v.strip()):
             raise UserError(f"{name}: {v!r} is not a path")
-    return dataclasses.replace(
+    checked = dataclasses.replace(
         c,
         seed=_int("seed", c.seed, 0, 2**63 - 1),
         episodes=_auto_or_int("episodes", c.episodes, 1, 100_000_000),
@@ -121,6 +122,9 @@ def validate(cfg: RunConfig) -> RunConfig:
         heading=_choice("heading", c.heading, CLOCKWISE),
         forward_multiplier=_auto_or_int("forward_multiplier", c.forward_multiplier, 1, 10_000, word="profile"),
     )
+    if checked.eps_min > checked.eps_max:
+        raise UserError(f"eps_min: {checked.eps_min} is above eps_max {checked.eps_max} (want eps_min <= eps_max)")
+    return checked
 
 
 FIELD_NAMES = tuple(f.name for f in fields(RunConfig))

@@ -11,22 +11,34 @@ flash  uploads RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude (optiboot: -
 
 from __future__ import annotations
 
+import atexit
 import csv
+import glob
 import json
 import os
 import re
+import shlex
 import shutil
+import signal
+import stat
 import subprocess
-import tomllib
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from gridwalk.errors import UserError
+from gridwalk.files import HEADER_MAX_BYTES, HEX_MAX_BYTES, read_bytes, read_json, read_toml
 from gridwalk.runs import atomic_dir
 
 MCU = "atmega328p"
 FLASH_USABLE = 32256  # UNO: 32 KB minus the 512 B optiboot bootloader
 SRAM = 2048
+SRAM_STACK_MIN = 256  # static data may take at most SRAM - this: a floor kept for the stack, not a measurement
+LIMIT_MS_MAX = 7 * 24 * 3600 * 1000.0  # a week of simulated robot time
+BAUD_MAX = 2_000_000
+# make expands `$(...)` and splits at spaces in any path it is given; gridwalk gives it only paths of these.
+_MAKE_SAFE = re.compile(r"[A-Za-z0-9_./+-]+")
 SIM_START_MS = 100.0  # the simulated "start" line is typed at this time
 SKETCH = "gridwalk"
 
@@ -54,7 +66,7 @@ def _run_dir(path: str) -> Path:
     d = Path(path)
     if not d.is_dir():
         raise UserError(f"run folder {path}: not a folder")
-    if not (d / "dataArray.h").is_file():
+    if not os.path.lexists(d / "dataArray.h"):
         raise UserError(f"run folder {path}: no dataArray.h (make one with `gridwalk run ... --out {path}`)")
     return d
 
@@ -64,19 +76,38 @@ def run_profile(run: Path) -> Path:
     from gridwalk.robot import DEFAULT_PROFILE
 
     cfg = run / "config.toml"
-    if cfg.is_file():
-        try:
-            data = tomllib.loads(cfg.read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise UserError(f"{cfg}: {e}") from None
+    if os.path.lexists(cfg):
+        data = read_toml(cfg, f"run config {cfg}")
         prof = data.get("profile")
-        if prof:
+        if prof is not None:
+            if not isinstance(prof, str) or not prof.strip():
+                raise UserError(f"run config {cfg}: profile must be the path of a robot profile, got {prof!r:.60}")
             p = Path(prof)
             p = p if p.is_absolute() else run / p
             if not p.is_file():
-                raise UserError(f"{cfg}: profile {prof} not found")
+                raise UserError(f"run config {cfg}: profile {prof} not found")
             return p
     return Path(DEFAULT_PROFILE)
+
+
+def run_plan(run: Path) -> list[dict] | None:
+    """The motion plan of a run's plan.json (None without one), checked as hand edits can break it."""
+    from gridwalk.primitives import PRIMITIVES
+
+    path = run / "plan.json"
+    if not os.path.lexists(path):
+        return None
+    data = read_json(path, f"plan {path}")
+    motion = data.get("motion") if isinstance(data, dict) else None
+    if not isinstance(motion, list) or not motion:
+        raise UserError(f"plan {path}: want an object with a non-empty list `motion` (re-run `gridwalk run`)")
+    for i, st in enumerate(motion):
+        ok = (isinstance(st, dict) and st.get("primitive") in PRIMITIVES and isinstance(st.get("count"), int)
+              and not isinstance(st.get("count"), bool) and 1 <= st["count"] <= 0xFFFF)
+        if not ok:
+            raise UserError(f"plan {path}: motion[{i}] must be {{\"primitive\": one of {', '.join(PRIMITIVES)}, "
+                            f"\"count\": 1..65535}}, got {json.dumps(st)[:80]}")
+    return motion
 
 
 def export_profile_header(profile: Path, out: Path) -> None:
@@ -89,12 +120,62 @@ def export_profile_header(profile: Path, out: Path) -> None:
         raise UserError(f"robot export wrote no gw_profile.h into {out}")
 
 
-def _make(args: list[str], what: str) -> str:
-    cmd = ["make", "--no-print-directory", "-C", str(firmware_dir())] + args
-    r = subprocess.run(cmd, capture_output=True, text=True)
+def run_tool(cmd: list[str], **kw) -> subprocess.CompletedProcess:
+    """A tool in its own process group, captured; the whole group is killed if gridwalk is stopped meanwhile."""
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         **kw)
+    try:
+        out, err = p.communicate()
+    except BaseException:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except OSError:
+            pass
+        p.wait()
+        raise
+    return subprocess.CompletedProcess(cmd, p.returncode, out, err)
+
+
+@contextmanager
+def private_dir(prefix: str = "gridwalk-build-"):
+    """A fresh temporary folder whose path make cannot expand (only [A-Za-z0-9_./+-]), removed afterwards."""
+    base = tempfile.gettempdir()
+    if not _MAKE_SAFE.fullmatch(base):
+        base = "/tmp"
+    d = Path(tempfile.mkdtemp(prefix=prefix, dir=base))
+    try:
+        yield d
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def _private_sources(dest: Path) -> Path:
+    """The Makefile, harness and sketch sources copied under `dest`: make never sees a path of the user's."""
+    fw = firmware_dir()
+    out = dest / "fw"
+    (out / SKETCH).mkdir(parents=True)
+    (out / "harness").mkdir()
+    shutil.copyfile(fw / "Makefile", out / "Makefile")
+    for f in sorted((fw / "harness").iterdir()):
+        if f.is_file():
+            shutil.copyfile(f, out / "harness" / f.name)
+    for f in sorted((fw / SKETCH).iterdir()):
+        if f.suffix in (".ino", ".h", ".cpp"):
+            shutil.copyfile(f, out / SKETCH / f.name)
+    return out
+
+
+def _make(fw: Path, args: list[str], what: str) -> str:
+    for a in args:
+        if not _MAKE_SAFE.fullmatch(a.partition("=")[2]) and "=" in a:
+            raise ValueError(f"unsafe make argument {a!r}")  # a bug of ours: only private paths reach make
+    cmd = ["make", "--no-print-directory", "-C", str(fw)] + args
+    r = run_tool(cmd)
     if r.returncode != 0:
-        tail = "\n".join((r.stdout + r.stderr).strip().splitlines()[-15:])
-        raise UserError(f"{what} failed ({' '.join(cmd)}):\n{tail}")
+        text = r.stdout + r.stderr
+        _raise_if_too_big(text)
+        tail = " | ".join(ln.strip() for ln in text.strip().splitlines()[-6:])
+        raise UserError(f"{what} failed: {tail}")
     return r.stdout
 
 
@@ -106,6 +187,31 @@ class Sizes:
     def text(self) -> str:
         return (f"flash {self.flash} B ({100 * self.flash / FLASH_USABLE:.1f}% of {FLASH_USABLE}), "
                 f"SRAM {self.sram} B ({100 * self.sram / SRAM:.1f}% of {SRAM}, static)")
+
+
+def _b(n: int) -> str:
+    return f"{n:,}".replace(",", " ")
+
+
+def check_fits(sizes: Sizes) -> None:
+    """Refuse firmware that does not fit the UNO: flash below the bootloader, static data below the stack."""
+    if sizes.flash > FLASH_USABLE:
+        over = sizes.flash - FLASH_USABLE
+        raise UserError(f"plan needs {_b(sizes.flash)} B of flash, the UNO has {_b(FLASH_USABLE)} ({_b(over)} B "
+                        f"over, about {-(-over // 3)} plan steps of 3 B too many): use a shorter route or plan")
+    if sizes.sram > SRAM - SRAM_STACK_MIN:
+        raise UserError(f"firmware needs {_b(sizes.sram)} B of static SRAM, the UNO has {_b(SRAM)} and "
+                        f"{SRAM_STACK_MIN} B must stay free for the stack")
+
+
+def _raise_if_too_big(linker_text: str) -> None:
+    """The linker's own overflow message, as the same one-line error as check_fits."""
+    m = re.search(r"region [`'\"]?text['\"]? overflowed by (\d+) bytes", linker_text)
+    if m:
+        check_fits(Sizes(32768 + int(m.group(1)), 0))
+    m = re.search(r"region [`'\"]?data['\"]? overflowed by (\d+) bytes", linker_text)
+    if m:
+        check_fits(Sizes(0, SRAM + int(m.group(1))))
 
 
 def elf_sizes(elf: Path) -> Sizes:
@@ -120,26 +226,27 @@ def elf_sizes(elf: Path) -> Sizes:
                  sec.get(".data", 0) + sec.get(".bss", 0) + sec.get(".noinit", 0))
 
 
-def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Sizes:
+def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False, force: bool = False) -> Sizes:
     run = _run_dir(run_path)
-    fw = firmware_dir()
-    final = (run / "firmware").resolve()
-    # Built in a temporary folder that replaces RUN_DIR/firmware only when complete (an old simulation of
-    # an older build goes with it): a failed build leaves the previous one as it was.
-    with atomic_dir(final) as out:
-        sketch = out / SKETCH
-        sketch.mkdir(parents=True)
-        for f in sorted((fw / SKETCH).iterdir()):
-            if f.suffix in (".ino", ".h", ".cpp"):
-                shutil.copy2(f, sketch / f.name)
-        shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
-        export_profile_header(run_profile(run), sketch)
-        (out / "build").mkdir(parents=True, exist_ok=True)
-        _make([f"SKDIR={sketch}", f"BUILD={out / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
+    final = run / "firmware"
+    plan_h = read_bytes(run / "dataArray.h", f"plan header {run / 'dataArray.h'}", limit=HEADER_MAX_BYTES)
+    profile = run_profile(run)
+    # Built in a private folder with a name make cannot expand, then copied into a temporary folder that
+    # replaces RUN_DIR/firmware only when complete (an old simulation of an older build goes with it): a failed
+    # or too large build leaves the previous one as it was.
+    with atomic_dir(final, kind="firmware", force=force, inputs=(run / "dataArray.h", profile)) as out, \
+            private_dir() as priv:
+        fw = _private_sources(priv)
+        sketch = fw / SKETCH
+        (sketch / "dataArray.h").write_bytes(plan_h)
+        export_profile_header(profile, sketch)
+        _make(fw, [f"SKDIR={sketch}", f"BUILD={priv / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
                f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
+        sizes = elf_sizes(priv / "build" / f"{SKETCH}.elf")
+        check_fits(sizes)
+        shutil.copytree(sketch, out / SKETCH)  # the sketch folder for the Arduino IDE (with golden/)
         for ext in ("elf", "hex"):
-            shutil.copy2(out / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
-        sizes = elf_sizes(out / f"{SKETCH}.elf")
+            shutil.copyfile(priv / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
         (out / "size.json").write_text(json.dumps(
             {"flash_bytes": sizes.flash, "sram_static_bytes": sizes.sram, "flash_usable": FLASH_USABLE,
              "sram": SRAM, "start_delay_ms": int(start_delay_ms)}, indent=2) + "\n")
@@ -148,9 +255,33 @@ def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Siz
     return sizes
 
 
-def harness(build_dir: Path) -> Path:
-    _make([f"BUILD={build_dir}", "harness"], "simavr harness build")
-    return build_dir / "gw_sim"
+_HARNESS: Path | None = None
+
+
+def harness(build_dir: Path | None = None) -> Path:
+    """The simavr harness binary, built in a private folder; copied to build_dir/gw_sim when given, else kept
+    for the rest of the process."""
+    global _HARNESS
+    if build_dir is None and _HARNESS is not None and _HARNESS.is_file():
+        return _HARNESS
+    priv = Path(tempfile.mkdtemp(prefix="gridwalk-sim-", dir=tempfile.gettempdir()
+                                 if _MAKE_SAFE.fullmatch(tempfile.gettempdir()) else "/tmp"))
+    try:
+        fw = _private_sources(priv)
+        _make(fw, [f"BUILD={priv / 'build'}", "harness"], "simavr harness build")
+    except BaseException:
+        shutil.rmtree(priv, ignore_errors=True)
+        raise
+    if build_dir is None:
+        atexit.register(shutil.rmtree, priv, True)
+        _HARNESS = priv / "build" / "gw_sim"
+        return _HARNESS
+    try:
+        Path(build_dir).mkdir(parents=True, exist_ok=True)
+        shutil.copy2(priv / "build" / "gw_sim", Path(build_dir) / "gw_sim")
+    finally:
+        shutil.rmtree(priv, ignore_errors=True)
+    return Path(build_dir) / "gw_sim"
 
 
 def read_trace(path: Path) -> tuple[list[float], list[list[int]]]:
@@ -171,15 +302,15 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
              extra: list[str] | None = None, build_dir: Path | None = None) -> dict:
     """Run an ELF in the harness; returns the summary (with "trace", "log" paths)."""
     out.mkdir(parents=True, exist_ok=True)
-    sim = harness(build_dir or (out / "harness"))
+    sim = harness(build_dir)
     cmd = [str(sim), str(elf), "--trace", str(out / "trace.csv"), "--log", str(out / "serial.log"),
            "--summary", str(out / "summary.json"), "--limit-ms", str(limit_ms)]
     if send_start_ms is not None:
         cmd += ["--send", f"{send_start_ms}:start"]
     cmd += extra or []
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    r = run_tool(cmd)
     if r.returncode not in (0,):
-        raise UserError(f"simavr harness failed ({r.returncode}): {r.stderr.strip()}")
+        raise UserError(f"simavr harness failed ({r.returncode}): {' | '.join(r.stderr.strip().splitlines()[-3:])}")
     summary = json.loads((out / "summary.json").read_text())
     summary["trace"] = str(out / "trace.csv")
     summary["log"] = str(out / "serial.log")
@@ -229,24 +360,25 @@ def check_against_plan(summary: dict, profile, plan: list[dict]) -> dict:
 
 def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> dict:
     run = _run_dir(run_path)
-    out = (run / "firmware").resolve()
+    out = run / "firmware"
     elf = out / f"{SKETCH}.elf"
+    if out.is_symlink():
+        raise UserError(f"{out}: is a symbolic link; gridwalk does not follow links out of a run folder")
     if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
         build(run_path, quiet=quiet)
     from gridwalk.robot import load_profile, plan_duration_s
 
     profile = load_profile(run_profile(run))
-    plan = None
-    if (run / "plan.json").is_file():
-        plan = json.loads((run / "plan.json").read_text()).get("motion")
+    plan = run_plan(run)
     if limit_ms is None:
         limit_ms = 60000.0 + (plan_duration_s(profile, plan) * 1000.0 * 1.2 if plan else 1800000.0)
-    summary = simulate(elf, out / "sim", limit_ms, build_dir=out / "build",
-                       extra=["--addr", str(profile.pwm.i2c_address)])
-    report = {"summary": {k: v for k, v in summary.items() if k != "lines"}}
-    if plan:
-        report["check"] = check_against_plan(summary, profile, plan)
-    (out / "sim" / "check.json").write_text(json.dumps(report, indent=2) + "\n")
+    with atomic_dir(out / "sim", kind="sim") as tmp:
+        summary = simulate(elf, tmp, limit_ms, extra=["--addr", str(profile.pwm.i2c_address)])
+        report = {"summary": {k: v for k, v in summary.items() if k not in ("lines", "trace", "log")}}
+        if plan:
+            report["check"] = check_against_plan(summary, profile, plan)
+        (tmp / "check.json").write_text(json.dumps(report, indent=2) + "\n")
+    summary["trace"], summary["log"] = str(out / "sim" / "trace.csv"), str(out / "sim" / "serial.log")
     if not quiet:
         s = summary
         print(f"simavr: {s['end']} after {s['sim_ms'] / 1000:.1f} s simulated in {s['wall_s']:.1f} s "
@@ -270,19 +402,74 @@ def flash_command(hex_path: Path, port: str, baud: int = 115200) -> list[str]:
             "-U", f"flash:w:{hex_path}:i"]
 
 
+def hex_extent(data: bytes, what: str) -> int:
+    """One past the highest address an Intel HEX image writes (checksums checked)."""
+    base, top = 0, 0
+    for n, raw in enumerate(data.splitlines(), 1):
+        line = raw.strip()
+        if not line:
+            continue
+        try:
+            if line[:1] != b":":
+                raise ValueError
+            rec = bytes.fromhex(line[1:].decode("ascii"))
+            count, addr, kind = rec[0], int.from_bytes(rec[1:3], "big"), rec[3]
+            if len(rec) != count + 5 or sum(rec) & 0xFF:
+                raise ValueError
+        except (ValueError, IndexError, UnicodeDecodeError):
+            raise UserError(f"{what}: line {n} is not a valid Intel HEX record") from None
+        if kind == 0:
+            top = max(top, base + addr + count)
+        elif kind == 1:
+            break
+        elif kind == 2:
+            base = int.from_bytes(rec[4:6], "big") << 4
+        elif kind == 4:
+            base = int.from_bytes(rec[4:6], "big") << 16
+    return top
+
+
+def check_port(port: str) -> None:
+    """A port that is a path must exist and be a serial (character) device before avrdude is called."""
+    if "/" not in port:
+        return  # avrdude's own names (usb, net:host:port) and COM ports
+    try:
+        mode = os.stat(port).st_mode
+    except OSError:
+        seen = sorted(glob.glob("/dev/ttyACM*") + glob.glob("/dev/ttyUSB*"))
+        raise UserError(f"port {port}: no such device (is the UNO plugged in? serial ports here: "
+                        f"{', '.join(seen) or 'none'})") from None
+    if not stat.S_ISCHR(mode):
+        raise UserError(f"port {port}: is not a serial device")
+
+
 def flash(run_path: str, port: str, baud: int = 115200, dry_run: bool = False) -> list[str]:
     run = _run_dir(run_path)
-    hexf = (run / "firmware" / f"{SKETCH}.hex").resolve()
-    if not hexf.is_file():
+    fwdir = run / "firmware"
+    hexf = fwdir / f"{SKETCH}.hex"
+    if not os.path.lexists(hexf):
         raise UserError(f"{hexf} not found: run `gridwalk firmware build {run_path}` first")
-    cmd = flash_command(hexf, port, baud)
-    print(" ".join(cmd))
+    data = read_bytes(hexf, f"firmware image {hexf}", limit=HEX_MAX_BYTES)
+    top = hex_extent(data, f"firmware image {hexf}")
+    if top > FLASH_USABLE:
+        raise UserError(f"{hexf} reaches 0x{top - 1:04X}, into the bootloader's region from 0x{FLASH_USABLE:04X} "
+                        f"({_b(top)} B of {_b(FLASH_USABLE)}): rebuild with `gridwalk firmware build`")
+    # avrdude splits -U at ':' and the path is never written into it: the image is named relative to its
+    # folder, which avrdude runs in.
+    cmd = flash_command(Path(hexf.name), port, baud)
+    print(f"cd {shlex.quote(str(fwdir.resolve()))} && {shlex.join(cmd)}")
     if dry_run:
         return cmd
+    check_port(port)
     if not shutil.which("avrdude"):
         raise UserError("avrdude not found (apt-get install avrdude)")
-    if subprocess.run(cmd).returncode != 0:
-        raise UserError(f"avrdude failed on {port}")
+    r = run_tool(cmd, cwd=fwdir)
+    if r.returncode != 0:
+        lines = [ln.strip() for ln in (r.stderr + r.stdout).splitlines() if ln.strip()]
+        why = next((ln for ln in reversed(lines) if "error" in ln.lower() or "can't" in ln.lower()),
+                   lines[-1] if lines else f"exit status {r.returncode}")
+        raise UserError(f"avrdude failed on {port}: {why}")
+    print(f"flashed {hexf} ({_b(top)} B) to {port}")
     return cmd
 
 
@@ -292,20 +479,20 @@ def flash(run_path: str, port: str, baud: int = 115200, dry_run: bool = False) -
 def _cmd_build(args) -> int:
     if not -1 <= args.start_delay_ms <= 3_600_000:
         raise UserError(f"--start-delay-ms: {args.start_delay_ms} is out of range (want -1..3600000)")
-    build(args.run_dir, start_delay_ms=args.start_delay_ms)
+    build(args.run_dir, start_delay_ms=args.start_delay_ms, force=args.force)
     return 0
 
 
 def _cmd_sim(args) -> int:
-    if args.limit_ms is not None and not 0 < args.limit_ms < float("inf"):
-        raise UserError(f"--limit-ms: {args.limit_ms} is not a positive number of milliseconds")
+    if args.limit_ms is not None and not 0 < args.limit_ms <= LIMIT_MS_MAX:
+        raise UserError(f"--limit-ms: {args.limit_ms} is not a number of milliseconds in (0, {LIMIT_MS_MAX:.0f}]")
     sim(args.run_dir, limit_ms=args.limit_ms)
     return 0
 
 
 def _cmd_flash(args) -> int:
-    if args.baud <= 0:
-        raise UserError(f"--baud: {args.baud} is not a positive baud rate")
+    if not 0 < args.baud <= BAUD_MAX:
+        raise UserError(f"--baud: {args.baud} is not a baud rate in 1..{BAUD_MAX}")
     flash(args.run_dir, args.port, baud=args.baud, dry_run=args.dry_run)
     return 0
 
@@ -317,6 +504,8 @@ def register(subparsers) -> None:
     b.add_argument("run_dir", metavar="RUN_DIR")
     b.add_argument("--start-delay-ms", type=int, default=3000,
                    help="neutral wait before the plan starts (a serial 'start' line starts earlier; -1: wait for it)")
+    b.add_argument("--force", action="store_true",
+                   help="replace RUN_DIR/firmware even if it holds files gridwalk did not write")
     b.set_defaults(func=_cmd_build)
     s = sub.add_parser("sim", help="run the built firmware in simavr; trace and log into RUN_DIR/firmware/sim/")
     s.add_argument("run_dir", metavar="RUN_DIR")

@@ -16,7 +16,7 @@ import numpy as np
 
 from gridwalk._jit import compiled
 from gridwalk.errors import UserError
-from gridwalk.files import read_text
+from gridwalk.files import MAP_MAX_BYTES, read_text
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 ACTIONS: tuple[str, ...] = ("Left", "Down", "Right", "Up")
@@ -179,7 +179,7 @@ def read_map(spec: str) -> tuple[str, ...]:
     """A built-in map name (`4x4`, `8x8`) or a path to a map file -> rows."""
     if spec in BUILTIN_MAPS and not Path(spec).exists():
         return BUILTIN_MAPS[spec]
-    text = read_text(spec, f"map {spec}", missing_hint=" (or use a built-in map: 4x4, 8x8)")
+    text = read_text(spec, f"map {spec}", missing_hint=" (or use a built-in map: 4x4, 8x8)", limit=MAP_MAX_BYTES)
     return parse_map(text, source=f"map {spec}")
 
 

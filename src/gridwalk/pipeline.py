@@ -162,14 +162,15 @@ def _csv(header, rows) -> str:
     return buf.getvalue()
 
 
-def write(res: RunResult, out: str) -> dict:
-    """The run folder, atomically; returns plan.json's content."""
+def write(res: RunResult, out: str, force: bool = False, inputs=()) -> dict:
+    """The run folder, atomically (gridwalk.runs: it replaces only a folder gridwalk wrote, or --force);
+    returns plan.json's content."""
     import tomli_w
 
     grid, learned = res.grid, res.learned
     plan = plan_json(res)
     h = learned.history
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, kind="run", force=force, inputs=inputs) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
         np.save(tmp / "q_table.npy", learned.q)
         # Python floats print their shortest exact form, so the CSVs read back bit for bit.

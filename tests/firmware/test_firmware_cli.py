@@ -36,8 +36,9 @@ def test_build_sim_flash(tmp_path, capsys):
         assert (run / "firmware" / "sim" / f).is_file(), f
     assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
     cmd = capsys.readouterr().out.strip()
-    hexf = (run / "firmware" / "gridwalk.hex").resolve()
-    assert cmd == f"avrdude -c arduino -p atmega328p -P /dev/ttyACM0 -b 115200 -D -U flash:w:{hexf}:i"
+    # avrdude runs in the firmware folder and sees only the image's plain name (it splits -U at ':')
+    fwdir = (run / "firmware").resolve()
+    assert cmd == f"cd {fwdir} && avrdude -c arduino -p atmega328p -P /dev/ttyACM0 -b 115200 -D -U flash:w:gridwalk.hex:i"
 
 
 def test_flash_command():

@@ -24,24 +24,28 @@ def register(subparsers) -> argparse.ArgumentParser:
     poses = sub.add_parser("poses", help="the timed pose table of one gait call")
     poses.add_argument("gait", help="forward, reverse, turn_left, turn_right or stand")
     poses.add_argument("--profile", default=None, help="profile TOML (default: the paper robot)")
-    poses.add_argument("--count", type=_positive, default=1, help="calls of the gait (default 1)")
+    poses.add_argument("--count", type=_positive, default=1, help=f"calls of the gait, 1..{POSES_MAX_COUNT} (default 1)")
     poses.add_argument("--csv", action="store_true", help="CSV: t_ms, 12 servo degrees, 12 counts")
     poses.set_defaults(func=cmd_poses)
 
     export = sub.add_parser("export", help="write gw_profile.h and golden/*.json for the firmware")
     export.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
-    export.add_argument("--out", required=True, help="output folder")
+    export.add_argument("--out", required=True, help="output folder (replaced only if gridwalk wrote it)")
+    export.add_argument("--force", action="store_true", help="replace --out even if it holds other files")
     export.set_defaults(func=cmd_export)
     return robot
+
+
+POSES_MAX_COUNT = 1000  # about 80 minutes of creeping, 245 000 poses: longer streams are plan_poses' job
 
 
 def _positive(text: str) -> int:
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text[:40]!r}") from None
+    if not 1 <= n <= POSES_MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"must be 1..{POSES_MAX_COUNT}, got {n if len(str(n)) <= 20 else text[:20] + '...'}")
     return n
 
 
@@ -123,11 +127,12 @@ def cmd_poses(args) -> int:
 
 def cmd_export(args) -> int:
     from gridwalk.robot.ctables import export
+    from gridwalk.runs import atomic_dir, check_out_dir
 
+    check_out_dir(args.out, force=args.force, inputs=[args.profile])
     p = _load(args.profile)
-    try:
-        written = export(p, args.out)
-    except OSError as e:
-        raise UserError(f"cannot write {args.out}: {e.strerror or e}") from None
+    # Like a run folder: complete or not at all, and it replaces only a folder of its own kind.
+    with atomic_dir(args.out, kind="robot-export", force=args.force, inputs=[args.profile]) as tmp:
+        written = export(p, tmp)
     print(f"wrote {len(written)} files to {args.out} (gw_profile.h, golden/)")
     return 0

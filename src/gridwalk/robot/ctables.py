@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gridwalk.export.cescape import c_escape
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.robot.gaits import GAIT_NAMES, all_gaits
 from gridwalk.robot.kinematics import REASONS, servo_deg_to_counts, solve
@@ -79,7 +80,7 @@ def header_text(profile: RobotProfile) -> str:
     names = list(GAIT_NAMES)
     ms = np.concatenate([table[n].ms for n in names])
     first = np.cumsum([0] + [len(table[n].ms) for n in names])[:-1]
-    out = [_DOC.format(name=profile.name)]
+    out = [_DOC.format(name=c_escape(profile.name, "comment"))]
     out.append("""#ifndef GW_PROFILE_H
 #define GW_PROFILE_H
 
@@ -110,7 +111,7 @@ def header_text(profile: RobotProfile) -> str:
 #define GW_READ_F32(p) (*(p))
 #endif
 """)
-    out.append(f'#define GW_PROFILE_NAME "{profile.name}"')
+    out.append(f'#define GW_PROFILE_NAME {c_escape(profile.name, "string")}')
     out.append("#define GW_N_LEGS 4")
     out.append(f"#define GW_N_JOINTS {N_JOINTS}")
     out.append("")
@@ -173,7 +174,7 @@ def header_text(profile: RobotProfile) -> str:
     out.append("")
     out.append("/* Gait names, indexed by gait code. */")
     for i, n in enumerate(names):
-        out.append(f'static const char gw_gait_name_{i}[] GW_PROGMEM = "{n}";')
+        out.append(f'static const char gw_gait_name_{i}[] GW_PROGMEM = {c_escape(n, "string")};')
     out.append('static const char gw_gait_name_unknown[] GW_PROGMEM = "?";')
     out.append("static const char *const gw_gait_names[GW_GAIT_COUNT] GW_PROGMEM = "
                + _arr(range(len(names)), lambda i: f"gw_gait_name_{i}") + ";")

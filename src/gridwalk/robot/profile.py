@@ -7,6 +7,7 @@ Every number the kinematics, gaits, firmware tables and twin use comes from here
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,11 @@ JOINT_NAMES = ("alpha", "beta", "gamma")
 # Leg layout: front legs 0 and 2, left legs 0 and 1 (docs/interfaces.md).
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
+# A profile's name: a letter, then letters, digits, `_`, `-` or `.`, at most 64 in all (it goes into C).
+NAME_RULE = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
+# The shortest servo tick the UNO firmware keeps: simavr measured 55 % move-time error at 1 ms and 0.67 % (the
+# same as at 20 ms) from 2 ms up (bench/bench_tick.py, docs/benchmarks.md).
+TICK_MS_MIN = 2
 
 _PACKAGED = Path(__file__).resolve().parent / "profiles" / "paper_quadruped.toml"
 _REPO = Path(__file__).resolve().parents[3] / "robots" / "paper_quadruped.toml"
@@ -137,7 +143,10 @@ class _Reader:
             if default is None:
                 raise self.fail(key, "is missing")
             return default
-        return self.t[key]
+        v = self.t[key]
+        if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 2 ** 63:
+            raise self.fail(key, f"is too large ({len(str(abs(v)))} digits)")
+        return v
 
     def number(self, key: str, *, lo=None, hi=None, lo_open=False, default=None) -> float:
         v = self.raw(key, default)
@@ -165,6 +174,8 @@ class _Reader:
             raise self.fail(key, f"must be a list of {N_JOINTS} values (joint order 3*leg+joint), got {v!r}")
         out = []
         for i, x in enumerate(v):
+            if isinstance(x, int) and not isinstance(x, bool) and abs(x) >= 2 ** 63:
+                raise self.fail(f"{key}[{i}]", f"is too large ({len(str(abs(x)))} digits)")
             ok = not isinstance(x, bool) and (isinstance(x, int) if kind is int else isinstance(x, (int, float)))
             if not ok or (kind is float and not math.isfinite(x)):
                 raise self.fail(f"{key}[{i}]", f"must be {'an integer' if kind is int else 'a number'}, got {x!r}")
@@ -218,6 +229,8 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     if schema != 1:
         raise top.fail("schema", f"must be 1, got {schema}")
     name = top.string("name")
+    if not NAME_RULE.fullmatch(name):
+        raise top.fail("name", f"must be a letter then letters, digits, '_', '-' or '.', at most 64, got {name[:80]!r}")
     description = top.string("description", default="")
 
     g = top.sub("geometry")
@@ -279,7 +292,7 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         turn_angle_deg=gt.number("turn_angle_deg", lo=0, hi=90, lo_open=True),
         body_move_ms=gt.integer("body_move_ms", lo=1, hi=60000),
         foot_sub_move_ms=gt.integer("foot_sub_move_ms", lo=1, hi=60000),
-        tick_ms=gt.integer("tick_ms", lo=1, hi=1000),
+        tick_ms=gt.integer("tick_ms", lo=TICK_MS_MIN, hi=1000),
     )
     gt.done()
 
