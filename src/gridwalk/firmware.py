@@ -364,12 +364,12 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
     elf = out / f"{SKETCH}.elf"
     if out.is_symlink():
         raise UserError(f"{out}: is a symbolic link; gridwalk does not follow links out of a run folder")
-    if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
-        build(run_path, quiet=quiet)
     from gridwalk.robot import load_profile, plan_duration_s
 
-    profile = load_profile(run_profile(run))
+    profile = load_profile(run_profile(run))  # the run's files are checked before any work
     plan = run_plan(run)
+    if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
+        build(run_path, quiet=quiet)
     if limit_ms is None:
         limit_ms = 60000.0 + (plan_duration_s(profile, plan) * 1000.0 * 1.2 if plan else 1800000.0)
     with atomic_dir(out / "sim", kind="sim") as tmp:

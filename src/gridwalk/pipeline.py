@@ -172,7 +172,9 @@ def write(res: RunResult, out: str, force: bool = False, inputs=()) -> dict:
     h = learned.history
     with atomic_dir(out, kind="run", force=force, inputs=inputs) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
-        np.save(tmp / "q_table.npy", learned.q)
+        npy = io.BytesIO()  # saved through a plain write, so a full disk is an OSError with its errno
+        np.save(npy, learned.q)
+        (tmp / "q_table.npy").write_bytes(npy.getvalue())
         # Python floats print their shortest exact form, so the CSVs read back bit for bit.
         n_cols = grid.shape[1]
         q_rows = ([s, s // n_cols, s % n_cols, *v] for s, v in enumerate(learned.q.tolist()))

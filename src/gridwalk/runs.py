@@ -199,41 +199,43 @@ def _write_json_atomic(path: Path, obj: dict) -> None:
         raise
 
 
-def foreign_content(folder: Path) -> str | None:
+def foreign_content(folder: Path, _shown: str = "") -> str | None:
     """None when everything in `folder` is gridwalk's (per its manifest, recursively through its parts), else
     what is not, in words."""
     m = read_manifest(folder)
     if m is None:
-        return "has no gridwalk manifest.json, so gridwalk did not write it"
+        return (f"holds {_shown}, which has no gridwalk manifest.json" if _shown else
+                "has no gridwalk manifest.json, so gridwalk did not write it")
     files, folders, parts = m["files"], set(m["folders"]), set(m["parts"])
 
     def walk(d: Path, rel: str) -> str | None:
         for e in sorted(os.scandir(d), key=lambda e: e.name):
             r = f"{rel}{e.name}"
+            shown = _shown + r
             if r == MANIFEST:
                 continue
             if e.is_symlink():
-                return f"holds {r}, a symbolic link gridwalk did not make"
+                return f"holds {shown}, a symbolic link gridwalk did not make"
             if e.is_dir(follow_symlinks=False):
                 if r in parts:
-                    why = foreign_content(Path(e.path))
+                    why = foreign_content(Path(e.path), shown + "/")
                     if why is not None:
-                        return f"holds {r}, which {why}"
+                        return why
                 elif r in folders:
                     why = walk(Path(e.path), r + "/")
                     if why is not None:
                         return why
                 else:
-                    return f"holds {r}/, which gridwalk did not write"
+                    return f"holds {shown}/, which gridwalk did not write"
             elif e.is_file(follow_symlinks=False):
                 want = files.get(r)
                 if not isinstance(want, dict):
-                    return f"holds {r}, which gridwalk did not write"
+                    return f"holds {shown}, which gridwalk did not write"
                 if e.stat(follow_symlinks=False).st_size != want.get("bytes") or \
                         _sha256(Path(e.path)) != want.get("sha256"):
-                    return f"holds {r}, changed since gridwalk wrote it"
+                    return f"holds {shown}, changed since gridwalk wrote it"
             else:
-                return f"holds {r}, which is not a regular file"
+                return f"holds {shown}, which is not a regular file"
         return None
 
     try:
