@@ -377,7 +377,8 @@ def test_config_values_that_used_to_crash(work, capsys):
         (work / "c.toml").write_text(f'map = "paper.txt"\n{key} = {"9" * 400}\n')
         refused(capsys, ["run", "c.toml", "--out", "o"], match=key)
     (work / "p.toml").write_text((ROOT / "robots" / "paper_quadruped.toml").read_text()
-                                 .replace("count_0deg = 150", "count_0deg = " + "1" * 400))
+                                 .replace("value = 150,", "value = " + "1" * 400 + ","))
+    assert "1" * 400 in (work / "p.toml").read_text()
     refused(capsys, ["run", "--map", "paper.txt", "--profile", "p.toml", "--out", "o"], match="too large")
     assert not (work / "o").exists()
 

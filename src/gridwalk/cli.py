@@ -7,10 +7,11 @@ import errno
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from gridwalk import __version__
-from gridwalk.errors import UserError
+from gridwalk.errors import Note, UserError
 
 EXIT_BAD_INPUT = 2
 
@@ -249,12 +250,28 @@ def _quiet_stdout() -> None:
         pass
 
 
+def _print_notes(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
+    if issubclass(category, Note):
+        print(f"note: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        _default(message, category, filename, lineno, file, line)
+
+
 def main(argv=None) -> int:
-    from gridwalk.runs import Terminated, install_signal_handlers
+    from gridwalk.runs import install_signal_handlers
 
     if argv is None:
         argv = sys.argv[1:]
         install_signal_handlers()  # SIGTERM and SIGHUP clean up like Ctrl-C (only for the real command)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", Note)  # each note once
+        warnings.showwarning = _print_notes
+        return _main(argv)
+
+
+def _main(argv) -> int:
+    from gridwalk.runs import Terminated
+
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
