@@ -388,7 +388,7 @@ def test_robot_export_is_atomic_and_replaces_only_its_own(work, capsys, monkeypa
     assert (work / "e" / "gw_profile.h").is_file() and runs.foreign_content(work / "e") is None
     assert main(["robot", "export", "--out", "e"]) == 0
     before = tree(work)
-    from gridwalk.robot import ctables
+    from gridwalk.export import robot_tables as ctables
 
     real = ctables.stream_csv
     calls = []

@@ -1,6 +1,7 @@
 """`gridwalk firmware build|sim|flash`: bad input is a one-line error (exit 2); flash runs avrdude for an UNO."""
 import subprocess
 import sys
+from pathlib import Path
 
 from fwhelpers import make_run
 
@@ -29,6 +30,9 @@ def test_build_sim_flash(tmp_path, capsys):
     for f in ("gridwalk.elf", "gridwalk.hex", "size.json", "gridwalk/gridwalk.ino", "gridwalk/dataArray.h",
               "gridwalk/gw_profile.h"):
         assert (run / "firmware" / f).is_file(), f
+    # The sketch folder holds what the IDE compiles: no golden vectors, no calibration figures in a header.
+    assert {p.suffix for p in (run / "firmware" / "gridwalk").iterdir()} <= {".cpp", ".h", ".ino"}
+    assert "MULTIPLIER" not in (run / "firmware" / "gridwalk" / "gw_profile.h").read_text()
     assert main(["firmware", "sim", str(run)]) == 0
     out = capsys.readouterr().out
     assert "-> OK" in out
@@ -38,12 +42,19 @@ def test_build_sim_flash(tmp_path, capsys):
     cmd = capsys.readouterr().out.strip()
     # avrdude runs in the firmware folder and sees only the image's plain name (it splits -U at ':')
     fwdir = (run / "firmware").resolve()
-    assert cmd == f"cd {fwdir} && avrdude -c arduino -p atmega328p -P /dev/ttyACM0 -b 115200 -D -U flash:w:gridwalk.hex:i"
+    assert cmd == f"cd {fwdir} && " + " ".join(fwmod.flash_command("gridwalk.hex", "/dev/ttyACM0"))
+    assert f" -b {fwmod.toolchain('BAUD_UPLOAD')} " in cmd
+
+
+def _arg(cmd, flag):
+    return cmd[cmd.index(flag) + 1]
 
 
 def test_flash_command():
-    assert fwmod.flash_command("x.hex", "COM3", 57600) == [
-        "avrdude", "-c", "arduino", "-p", "atmega328p", "-P", "COM3", "-b", "57600", "-D", "-U", "flash:w:x.hex:i"]
+    """toolchain.mk's avrdude line, filled in: an UNO's bootloader, the MCU of the build, the port and the hex."""
+    cmd = fwmod.flash_command(Path("my runs/x.hex"), "COM3", 57600)
+    assert cmd[0] == "avrdude" and _arg(cmd, "-c") == "arduino" and _arg(cmd, "-p") == fwmod.toolchain("MCU")
+    assert (_arg(cmd, "-P"), _arg(cmd, "-b"), _arg(cmd, "-U")) == ("COM3", "57600", "flash:w:my runs/x.hex:i")
 
 
 def test_flash_needs_a_build(tmp_path):

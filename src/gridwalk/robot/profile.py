@@ -23,6 +23,7 @@ import math
 import re
 import warnings
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
@@ -44,10 +45,8 @@ NAME_RULE = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
 # same as at 20 ms) from 2 ms up (bench/bench_tick.py, docs/benchmarks.md).
 TICK_MS_MIN = 2
 
-_PACKAGED = Path(__file__).resolve().parent / "profiles" / "paper_quadruped.toml"
-_REPO = Path(__file__).resolve().parents[3] / "robots" / "paper_quadruped.toml"
-# The repository path when running from a checkout (robots/ links to the packaged file), else the packaged file.
-DEFAULT_PROFILE: Path = _REPO if _REPO.is_file() else _PACKAGED
+# The robot profiles ship in the package (in a checkout, robots/ holds symlinks to them).
+DEFAULT_PROFILE: Path = Path(str(resources.files("gridwalk.robot") / "profiles" / "paper_quadruped.toml"))
 
 # The keys of a value written with its provenance: `key = { value = ..., range = [lo, hi], source = "..." }`.
 PROVENANCE_KEYS = ("value", "range", "source")
@@ -115,6 +114,12 @@ class Pwm:
     count_180deg: int
     oscillator_hz: int
 
+    @property
+    def prescale(self) -> int:
+        """The PCA9685 PRESCALE register value for frequency_hz: round(osc / (4096 f)) - 1, halves up
+        (datasheet 7.3.5). The firmware writes this number; it is computed here only."""
+        return math.floor(self.oscillator_hz / (4096.0 * self.frequency_hz) + 0.5) - 1
+
 
 @dataclass(frozen=True)
 class GaitParams:
@@ -125,6 +130,18 @@ class GaitParams:
     body_move_ms: int
     foot_sub_move_ms: int
     tick_ms: int
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Per-call figures measured on the real floor ([calibration], written by `gridwalk calibrate fit`); their
+    sources and ranges are in the profile's provenance ("calibration.forward_mm_per_call")."""
+
+    forward_mm_per_call: float
+    turn_left_deg_per_call: float
+    turn_right_deg_per_call: float
+    lateral_mm_per_call: float = 0.0  # sideways drift per forward call, + = to the robot's left
+    measured_on: str = ""  # ISO date of the measurement
 
 
 @dataclass(frozen=True)
@@ -142,6 +159,7 @@ class RobotProfile:
     # "section.key" -> Provenance of the values that state one; not part of equality or the hash (caches).
     provenance: tuple[tuple[str, Provenance], ...] = field(default=(), compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)  # what a schema migration filled in
+    measured: Measured | None = None  # None: not calibrated on a floor (fixed call counts only)
 
     def about(self, key: str) -> Provenance | None:
         """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
@@ -395,6 +413,9 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000),
     )
     p.done()
+    if not 3 <= pwm.prescale <= 255:
+        raise p.fail("frequency_hz", f"needs a PCA9685 prescale of {pwm.prescale} with oscillator_hz "
+                     f"{pwm.oscillator_hz}; the chip takes 3..255")
     if pwm.count_180deg <= pwm.count_0deg:
         raise p.fail("count_180deg", f"must be > count_0deg = {pwm.count_0deg}, got {pwm.count_180deg}")
 
@@ -414,11 +435,35 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     turn = (c.integer("turn_calls_per_90_left", lo=1, hi=1000), c.integer("turn_calls_per_90_right", lo=1, hi=1000))
     forward_multiplier = c.integer("forward_multiplier", lo=1, hi=1000)
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
+    measured = _measured(c)
     c.done()
     top.done()
 
     return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
-                        where, tuple(sorted(facts.items())), tuple(notes))
+                        where, tuple(sorted(facts.items())), tuple(notes), measured)
+
+
+MEASURED_FIELDS = ("forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call")
+
+
+def _measured(c: _Reader) -> Measured | None:
+    """The measured per-call figures of [calibration]: the three together or none (lateral drift optional)."""
+    got = {k: c.number(k, lo=0, lo_open=True) if k in c.t else None for k in MEASURED_FIELDS}
+    lateral = c.number("lateral_mm_per_call") if "lateral_mm_per_call" in c.t else None
+    date = c.raw("measured_on") if "measured_on" in c.t else ""
+    if hasattr(date, "isoformat"):  # a TOML date
+        date = date.isoformat()
+    if not isinstance(date, str):
+        raise c.fail("measured_on", f"must be a date, got {date!r}")
+    missing = [k for k, v in got.items() if v is None]
+    if len(missing) == len(MEASURED_FIELDS):
+        if lateral is not None or date:
+            raise c.fail(missing[0], "is missing (the measured figures come together)")
+        return None
+    if missing:
+        raise c.fail(missing[0], "is missing (the measured figures come together)")
+    return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
+                    lateral or 0.0, date)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:
