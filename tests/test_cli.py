@@ -44,9 +44,10 @@ def test_run_writes_every_output(work, capsys):
     assert sum(s["count"] for s in plan["motion"]) == 83
     assert plan["estimated_robot_seconds"] < plan["estimated_robot_seconds_by_mode"]["paper"]
     # The estimate is the robot's own pose stream of this very plan, read from the run's profile copy.
+    from gridwalk.motion import read_plan
     from gridwalk.robot import load_profile, plan_poses
 
-    stream = plan_poses(load_profile(work / "out" / "robot.toml"), plan["motion"])
+    stream = plan_poses(load_profile(work / "out" / "robot.toml"), read_plan(plan["motion"]))
     assert plan["estimated_robot_seconds"] == pytest.approx(stream.duration_s) == pytest.approx(342.9)
     q = np.load(work / "out" / "q_table.npy")
     assert q.shape == (16, 4)

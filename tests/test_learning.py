@@ -22,8 +22,8 @@ def test_epsilon_schedule_is_the_papers():
 
 
 @pytest.mark.parametrize("kw", [
-    {}, {"ties": "random"}, {"init": "optimistic"}, {"restart_in_episode": False, "ties": "random"},
-    {"restart_in_episode": False, "max_steps": 50, "ties": "random", "init": "optimistic"},
+    {}, {"ties": "random"}, {"init": "optimistic"}, {"episode": "try", "ties": "random"},
+    {"episode": "try", "max_steps": 50, "ties": "random", "init": "optimistic"},
     {"init": "heuristic", "time_limit": 30},
 ])
 @pytest.mark.parametrize("slippery", [False, True])
@@ -53,7 +53,7 @@ def test_history_records(paper_grid):
     assert np.all(h.steps == 1000)  # the block reading: every episode is 1000 steps
     assert h.success.dtype == bool and h.success[-100:].all()
     assert np.all((h.ret > 0) == h.success)
-    _, h_try = train(paper_grid, QLearningConfig(restart_in_episode=False, ties="random"))
+    _, h_try = train(paper_grid, QLearningConfig(episode="try", ties="random"))
     assert h_try.steps.max() <= 1000 and h_try.ret.max() == 1.0
 
 
@@ -120,12 +120,12 @@ def test_episode_lengths_auto_and_explicit():
     long = Grid(("S" + "F" * 299 + "G",))
     cfg = validate(RunConfig(map="4x4"))
     lc = learner_config(cfg, paper)
-    assert (lc.max_steps, lc.time_limit, lc.restart_in_episode) == (1000, 100, True)  # the paper's
+    assert (lc.max_steps, lc.time_limit, lc.episode) == (1000, 100, "block")  # the paper's
     lc = learner_config(cfg, long)
     assert (lc.max_steps, lc.time_limit) == (1200, 1200)  # one try must be able to reach the goal
     lc = learner_config(validate(RunConfig(map="4x4", max_steps=50)), paper)
     assert (lc.max_steps, lc.time_limit) == (50, 50)  # explicit values are kept
     lc = learner_config(validate(RunConfig(map="4x4", episode="try")), paper)
-    assert (lc.max_steps, lc.time_limit, lc.restart_in_episode) == (1000, 1000, False)
+    assert (lc.max_steps, lc.time_limit, lc.episode) == (1000, 1000, "try")
     lc = learner_config(validate(RunConfig(map="4x4", episode="try", time_limit=7)), paper)
     assert lc.time_limit == 1000  # no inner limit when an episode is one try

@@ -23,7 +23,7 @@ PAPER_ACTIONS = [DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT]
 
 def plan_seconds(steps):
     """The paper robot's time for a plan (its forward call takes 4.9 s and a turn call 2.7 s)."""
-    return plan_duration_s(ROBOT, [s.as_dict() for s in steps])
+    return plan_duration_s(ROBOT, steps)
 
 
 def brief(steps):

@@ -55,7 +55,6 @@ typedef struct {
     long nacks;
     long prescale_writes;
     long sleep_violations; /* PRESCALE written while not in SLEEP */
-    long non_burst_writes; /* LED transactions that did not cover all written channels at once */
     avr_irq_t *irq;
     FILE *trace;
 } pca_t;

@@ -20,42 +20,21 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{self.prog}: {message}")
 
 
-# (flag, RunConfig field, help). Values stay strings here; config.validate checks them all alike.
-RUN_FLAGS = (
-    ("--map", "map", "map file, or a built-in map: 4x4, 8x8"),
-    ("--out", "out", "output folder (default runs/<map name>)"),
-    ("--seed", "seed", "random seed (default 0)"),
-    ("--episodes", "episodes", "episodes, or auto: 500 and more until the route is shortest (default auto)"),
-    ("--max-episodes", "max_episodes", "cap of --episodes auto (default 128000)"),
-    ("--alpha", "alpha", "learning rate (default 0.1)"),
-    ("--gamma", "gamma", "discount (default 0.99)"),
-    ("--max-steps", "max_steps", "environment steps per episode, or auto: 1000 or one whole try (default auto)"),
-    ("--eps-min", "eps_min", "epsilon floor (default 0.01)"),
-    ("--eps-max", "eps_max", "epsilon at episode 0 (default 1.0)"),
-    ("--eps-decay", "eps_decay", "epsilon decay rate per episode (default 0.01)"),
-    ("--ties", "ties", "greedy ties while training: first (lowest index) or random (default first)"),
-    ("--init", "init", "initial Q: zero (the paper), optimistic or heuristic (default zero)"),
-    ("--episode", "episode", "block (1000 steps with restarts, the authors') or try (default block)"),
-    ("--time-limit", "time_limit", "steps of one try inside a block, or auto (default auto)"),
-    ("--slippery", "slippery", "slippery moves as Gymnasium's is_slippery: true/false (default false)"),
-    ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
-    ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
-    ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
-    ("--counts", "counts", "calls per cell and turn: fixed, diffused (error diffusion) or auto (default: "
-                           "diffused for a calibrated profile in heading mode, else fixed)"),
-    ("--cell-cm", "cell_cm", "the floor's cell size in cm (default: the profile's)"),
-    ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
-)
-
-
 def _add_run_flags(p: argparse.ArgumentParser, skip=()):
-    for flag, dest, help_ in RUN_FLAGS:
+    """One flag per RunConfig setting (gridwalk.config): --name-with-dashes, its help from the declaration.
+    Values stay text here; config.validate checks flags and TOML values alike."""
+    from gridwalk.config import SETTINGS
+
+    for f in SETTINGS:
+        flag = "--" + f.name.replace("_", "-")
         if flag not in skip:
-            p.add_argument(flag, dest=dest, default=None, metavar=dest.upper(), help=help_)
+            p.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=f.metadata["help"])
 
 
 def _overrides(args) -> dict:
-    return {dest: getattr(args, dest, None) for _, dest, _ in RUN_FLAGS}
+    from gridwalk.config import FIELD_NAMES
+
+    return {name: getattr(args, name, None) for name in FIELD_NAMES}
 
 
 def _say(msg: str) -> None:

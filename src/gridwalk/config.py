@@ -1,134 +1,164 @@
 """RunConfig: every knob of a run, from a TOML file, overridden by CLI flags, written back resolved.
 
-Values in a config file are checked like flags; relative paths in a file are relative to the file's folder.
+Each setting is declared once, as a field of RunConfig: its name (the TOML key; the flag is --name-with-dashes),
+type, default, check (range or choices) and help. The CLI's flags and help text, the validation of flags and
+TOML files alike, and the resolved config.toml of a run folder are all generated from these fields. To add a
+setting, add a field here. Relative paths in a config file are relative to the file's folder.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 from gridwalk.errors import UserError
 from gridwalk.files import read_toml
-from gridwalk.learn.qlearning import INITS, TIES, QLearningConfig
+from gridwalk.grid import BUILTIN_MAPS
+from gridwalk.learn.qlearning import EPISODE_KINDS, INITS, TIES, QLearningConfig
 from gridwalk.motion import CLOCKWISE, COUNTS, MODES
 
-EPISODE_KINDS = ("block", "try")
 AUTO = "auto"
+PROFILE = "profile"
+MAP_NAMES = ", ".join(BUILTIN_MAPS)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Checks: each turns a flag's text or a TOML value into the setting's value, or raises a one-line UserError.
+
+@dataclass(frozen=True)
+class Int:
+    lo: int
+    hi: int | None = None
+    word: str | None = None  # a word allowed instead of a number ("auto", "profile")
+
+    def __call__(self, name: str, v):
+        if self.word is not None and isinstance(v, str) and v.strip() == self.word:
+            return self.word
+        if isinstance(v, str):
+            try:
+                v = int(v.strip())
+            except ValueError:
+                raise UserError(f"{name}: {v!r} is not a whole number") from None
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise UserError(f"{name}: {v!r} is not a whole number")
+        if v < self.lo or (self.hi is not None and v > self.hi):
+            raise UserError(f"{name}: {v} is out of range (want {self.lo}..{'' if self.hi is None else self.hi})")
+        return v
+
+
+@dataclass(frozen=True)
+class Float:
+    lo: float
+    hi: float
+    lo_open: bool = False
+    word: str | None = None
+
+    def __call__(self, name: str, v):
+        if self.word is not None and isinstance(v, str) and v.strip() == self.word:
+            return self.word
+        if isinstance(v, bool):
+            raise UserError(f"{name}: {v!r} is not a number")
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise UserError(f"{name}: {v!r} is not a number") from None
+        if not (x == x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo):
+            raise UserError(f"{name}: {v!r} is out of range (want {'(' if self.lo_open else '['}{self.lo}, {self.hi}])")
+        return x
+
+
+@dataclass(frozen=True)
+class Choice:
+    options: tuple[str, ...]
+
+    def __call__(self, name: str, v):
+        if not isinstance(v, str) or v not in self.options:
+            raise UserError(f"{name}: {v!r} is not one of {', '.join(self.options)}")
+        return v
+
+
+@dataclass(frozen=True)
+class Bool:
+    def __call__(self, name: str, v):
+        if isinstance(v, bool):
+            return v
+        if isinstance(v, str) and v.lower() in ("true", "yes", "1", "false", "no", "0"):
+            return v.lower() in ("true", "yes", "1")
+        raise UserError(f"{name}: {v!r} is not true or false")
+
+
+@dataclass(frozen=True)
+class PathText:
+    """A path (relative ones in a config file are taken from the file's folder)."""
+
+    def __call__(self, name: str, v):
+        if v is not None and (not isinstance(v, str) or not v.strip()):
+            raise UserError(f"{name}: {v!r} is not a path")
+        return v
+
+
+def setting(default: Any, help: str, check, shown: str | None = None):
+    """A RunConfig field: `help` without the default, which is appended (`shown` if the value alone says too
+    little, e.g. for None; "" for none)."""
+    text = shown if shown is not None else str(default).lower() if isinstance(default, bool) else str(default)
+    return field(default=default, metadata={"help": f"{help} (default {text})" if text else help, "check": check})
+
+
+_Q = QLearningConfig  # the learner's own defaults (the paper's), so they are stated once
+_STEPS = Int(1, 100_000_000, word=AUTO)
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    map: str | None = None  # a map file or a built-in name (4x4, 8x8)
-    out: str | None = None  # output folder (default runs/<map name>)
-    seed: int = 0
-    # learner: the paper's defaults
-    episodes: int | str = AUTO  # "auto": start at 500 and grow until the route is shortest and safe
-    max_episodes: int = 128_000  # cap of "auto"
-    alpha: float = QLearningConfig.alpha
-    gamma: float = QLearningConfig.gamma
-    max_steps: int | str = AUTO  # steps per episode; auto = the paper's 1000, or longer if one try needs it
-    eps_min: float = QLearningConfig.eps_min
-    eps_max: float = QLearningConfig.eps_max
-    eps_decay: float = QLearningConfig.eps_decay
-    ties: str = QLearningConfig.ties
-    init: str = QLearningConfig.init
-    episode: str = "block"  # "block": the authors' 1000-step blocks with restarts; "try": one try per episode
-    time_limit: int | str = AUTO  # steps of one try in a block; auto = max(100, 4 x shortest route)
-    slippery: bool = False
+    map: str | None = setting(None, f"map file, or a built-in map: {MAP_NAMES} (required, here or as `map =` in "
+                              "the config)", PathText(), shown="")
+    out: str | None = setting(None, "output folder", PathText(), shown="runs/<map name>")
+    seed: int = setting(0, "random seed", Int(0, 2**63 - 1))
+    # learner
+    episodes: int | str = setting(AUTO, f"episodes, or auto: {_Q.episodes} and more until the route is shortest",
+                                  _STEPS)
+    max_episodes: int = setting(128_000, "cap of --episodes auto", Int(1, 100_000_000))
+    alpha: float = setting(_Q.alpha, "learning rate", Float(0.0, 1.0, lo_open=True))
+    gamma: float = setting(_Q.gamma, "discount", Float(0.0, 1.0))
+    max_steps: int | str = setting(AUTO, f"environment steps per episode, or auto: {_Q.max_steps} or one whole try",
+                                   _STEPS)
+    eps_min: float = setting(_Q.eps_min, "epsilon floor", Float(0.0, 1.0))
+    eps_max: float = setting(_Q.eps_max, "epsilon at episode 0", Float(0.0, 1.0))
+    eps_decay: float = setting(_Q.eps_decay, "epsilon decay rate per episode", Float(0.0, 1e6))
+    ties: str = setting(_Q.ties, "greedy ties while training: first (lowest index) or random", Choice(TIES))
+    init: str = setting(_Q.init, "initial Q: zero (the paper), optimistic or heuristic", Choice(INITS))
+    episode: str = setting(_Q.episode, f"block ({_Q.max_steps} steps with restarts, the authors') or try",
+                           Choice(EPISODE_KINDS))
+    time_limit: int | str = setting(AUTO, f"steps of one try inside a block, or auto: at least {_Q.time_limit} "
+                                    "(Gymnasium's) and 4 x the shortest route", _STEPS)
+    slippery: bool = setting(False, "slippery moves as Gymnasium's is_slippery: true/false", Bool())
     # motion
-    motion: str = "heading"
-    heading: str = "Down"
-    forward_multiplier: int | str = "profile"  # forward-creep calls per cell; "profile" = the robot's value
-    counts: str = AUTO  # calls per cell and turn: fixed, diffused (error diffusion), auto = diffused if calibrated
-    cell_cm: float | str = "profile"  # the floor's cell size, cm; "profile" = the robot profile's
-    profile: str | None = None  # robot profile TOML (default: the paper's quadruped)
+    motion: str = setting(MODES[0], f"motion plan mode: {' or '.join(MODES)}", Choice(MODES))
+    heading: str = setting("Down", f"start heading: {', '.join(CLOCKWISE)}", Choice(CLOCKWISE))
+    forward_multiplier: int | str = setting(PROFILE, "forward-creep calls per cell", Int(1, 10_000, word=PROFILE),
+                                            shown="profile: the robot profile's")
+    counts: str = setting(AUTO, "calls per cell and turn: fixed, diffused (error diffusion) or auto",
+                          Choice((AUTO, *COUNTS)), shown="auto: diffused for a calibrated profile in heading "
+                                                         "mode, else fixed")
+    cell_cm: float | str = setting(PROFILE, "the floor's cell size in cm", Float(0.0, 100_000.0, lo_open=True,
+                                                                                   word=PROFILE),
+                                   shown="profile: the robot profile's")
+    profile: str | None = setting(None, "robot profile TOML", PathText(), shown="the paper's quadruped")
 
 
-def _int(name: str, v, lo: int, hi: int | None = None) -> int:
-    if isinstance(v, bool):
-        raise UserError(f"{name}: {v!r} is not a whole number")
-    if isinstance(v, str):
-        try:
-            v = int(v.strip())
-        except ValueError:
-            raise UserError(f"{name}: {v!r} is not a whole number") from None
-    if not isinstance(v, int):
-        raise UserError(f"{name}: {v!r} is not a whole number")
-    if v < lo or (hi is not None and v > hi):
-        raise UserError(f"{name}: {v} is out of range (want {lo}..{hi if hi is not None else ''})".rstrip("."))
-    return v
-
-
-def _float(name: str, v, lo: float, hi: float, lo_open: bool = False) -> float:
-    if isinstance(v, bool):
-        raise UserError(f"{name}: {v!r} is not a number")
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise UserError(f"{name}: {v!r} is not a number") from None
-    if not (x == x) or x < lo or x > hi or (lo_open and x == lo):
-        raise UserError(f"{name}: {v!r} is out of range (want {'(' if lo_open else '['}{lo}, {hi}])")
-    return x
-
-
-def _choice(name: str, v, options) -> str:
-    if not isinstance(v, str) or v not in options:
-        raise UserError(f"{name}: {v!r} is not one of {', '.join(options)}")
-    return v
-
-
-def _bool(name: str, v) -> bool:
-    if isinstance(v, bool):
-        return v
-    if isinstance(v, str) and v.lower() in ("true", "yes", "1", "false", "no", "0"):
-        return v.lower() in ("true", "yes", "1")
-    raise UserError(f"{name}: {v!r} is not true or false")
-
-
-def _auto_or_int(name: str, v, lo: int, hi: int | None = None, word: str = AUTO):
-    if isinstance(v, str) and v.strip() == word:
-        return word
-    return _int(name, v, lo, hi)
+SETTINGS = fields(RunConfig)
+FIELD_NAMES = tuple(f.name for f in SETTINGS)
+PATHS = tuple(f.name for f in SETTINGS if isinstance(f.metadata["check"], PathText))
 
 
 def validate(cfg: RunConfig) -> RunConfig:
     """Check and normalise every field; raises UserError naming the field."""
-    c = cfg
-    if c.map is None:
-        raise UserError("no map given (use --map FILE, a built-in name 4x4 / 8x8, or `map =` in the config)")
-    for name in ("map", "out", "profile"):
-        v = getattr(c, name)
-        if v is not None and (not isinstance(v, str) or not v.strip()):
-            raise UserError(f"{name}: {v!r} is not a path")
-    return dataclasses.replace(
-        c,
-        seed=_int("seed", c.seed, 0, 2**63 - 1),
-        episodes=_auto_or_int("episodes", c.episodes, 1, 100_000_000),
-        max_episodes=_int("max_episodes", c.max_episodes, 1, 100_000_000),
-        alpha=_float("alpha", c.alpha, 0.0, 1.0, lo_open=True),
-        gamma=_float("gamma", c.gamma, 0.0, 1.0),
-        max_steps=_auto_or_int("max_steps", c.max_steps, 1, 100_000_000),
-        eps_min=_float("eps_min", c.eps_min, 0.0, 1.0),
-        eps_max=_float("eps_max", c.eps_max, 0.0, 1.0),
-        eps_decay=_float("eps_decay", c.eps_decay, 0.0, 1e6),
-        ties=_choice("ties", c.ties, TIES),
-        init=_choice("init", c.init, INITS),
-        episode=_choice("episode", c.episode, EPISODE_KINDS),
-        time_limit=_auto_or_int("time_limit", c.time_limit, 1, 100_000_000),
-        slippery=_bool("slippery", c.slippery),
-        motion=_choice("motion", c.motion, MODES),
-        heading=_choice("heading", c.heading, CLOCKWISE),
-        forward_multiplier=_auto_or_int("forward_multiplier", c.forward_multiplier, 1, 10_000, word="profile"),
-        counts=_choice("counts", c.counts, (AUTO, *COUNTS)),
-        cell_cm=("profile" if isinstance(c.cell_cm, str) and c.cell_cm.strip() == "profile"
-                 else _float("cell_cm", c.cell_cm, 0.0, 100_000.0, lo_open=True)),
-    )
-
-
-FIELD_NAMES = tuple(f.name for f in fields(RunConfig))
+    if cfg.map is None:
+        raise UserError(f"no map given (use --map FILE, a built-in name {MAP_NAMES}, or `map =` in the config)")
+    return dataclasses.replace(cfg, **{f.name: f.metadata["check"](f.name, getattr(cfg, f.name)) for f in SETTINGS})
 
 
 def load_toml(path: str) -> dict:
@@ -139,11 +169,11 @@ def load_toml(path: str) -> dict:
     if unknown:
         raise UserError(f"config {path}: unknown key {unknown[0]!r} (known: {', '.join(FIELD_NAMES)})")
     base = p.resolve().parent
-    for key in ("map", "out", "profile"):
+    for key in PATHS:
         v = data.get(key)
         if isinstance(v, str) and v and not Path(v).is_absolute():
             # A built-in map name stays a name unless a file of that name sits beside the config.
-            if key == "map" and v in ("4x4", "8x8") and not (base / v).exists():
+            if key == "map" and v in BUILTIN_MAPS and not (base / v).exists():
                 continue
             data[key] = os.path.normpath(base / v)
     return data

@@ -5,7 +5,7 @@ build  copies the sketch (firmware/gridwalk/) with the run's dataArray.h and the
        with firmware/Makefile (avr-gcc) into RUN_DIR/firmware/, and prints flash and SRAM use.
 sim    runs that very ELF in simavr (firmware/harness/gw_sim.c: virtual PCA9685 at the profile's address,
        UART capture), writes RUN_DIR/firmware/sim/{trace.csv,serial.log,summary.json}, and checks the poses
-       against gridwalk.robot.plan_poses of the run's plan.
+       against gridwalk.robot.plan_poses of the run's plan (gridwalk.simcheck).
 flash  uploads RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude (the command of firmware/toolchain.mk).
 
 The board and toolchain facts (MCU, clock, memory, Debian packages, avrdude line) are read from
@@ -14,7 +14,6 @@ firmware/toolchain.mk, which the Makefiles include too.
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 import shutil
@@ -182,20 +181,6 @@ def harness(build_dir: Path) -> Path:
     return build_dir / "gw_sim"
 
 
-def read_trace(path: Path) -> tuple[list[float], list[list[int]]]:
-    """Bursts of the PWM trace: (time ms, counts by channel 0..15, -1 where not written)."""
-    times: list[float] = []
-    poses: list[list[int]] = []
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            b = int(row["burst"])
-            while len(poses) <= b:
-                poses.append([-1] * 16)
-                times.append(float(row["t_ms"]))
-            poses[b][int(row["channel"])] = int(row["counts"])
-    return times, poses
-
-
 def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None = SIM_START_MS,
              extra: list[str] | None = None, build_dir: Path | None = None) -> dict:
     """Run an ELF in the harness; returns the summary (with "trace", "log" paths)."""
@@ -215,59 +200,24 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
     return summary
 
 
-def check_against_plan(summary: dict, profile, plan: list[dict]) -> dict:
-    """Compare a simulated run with gridwalk.robot.plan_poses: the poses after the start (the first burst is the
-    power-up neutral), their times relative to the plan's t = 0 burst, every move's duration, the log."""
-    import numpy as np
-
-    from gridwalk.robot import plan_poses
-
-    ps = plan_poses(profile, plan)
-    times, poses = read_trace(Path(summary["trace"]))
-    ch = list(profile.servos.channel)
-    got = np.array([[p[c] for c in ch] for p in poses[1:]], dtype=np.int64)  # joint order
-    t = np.array(times[1:]) - (times[1] if len(times) > 1 else 0.0)
-    lines = [ln["text"] for ln in summary["lines"]]
-    done_t = next((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "done"), None)
-    res = {"poses": len(got), "expected_poses": len(ps), "end": summary["end"], "log_ends_done": lines[-1:] == ["done"],
-           "moved_after_done": bool(done_t is not None and any(tt > done_t for tt in times))}
-    if len(got) == len(ps):
-        diff = np.abs(got - ps.counts)
-        res["max_count_diff"] = int(diff.max())
-        res["exact_fraction"] = float((diff == 0).mean())
-        res["max_time_diff_ms"] = float(np.abs(t - ps.t_ms).max())
-        # every move: from the pose it starts at to its last tick, against the gait's move time
-        from gridwalk.robot.gaits import gait
-
-        durations = []
-        for st in plan:
-            g = gait(profile, st["primitive"])
-            durations += [int(m) for m in g.ms] * int(st["count"])
-        tick = profile.gait.tick_ms
-        from gridwalk.robot.poses import ticks
-
-        idx, start_t, worst = 0, 0.0, 0.0
-        for T in durations:
-            idx += ticks(T, tick)
-            end_t = t[idx]
-            worst = max(worst, abs((end_t - start_t) - T) / T)
-            start_t = end_t
-        res["worst_move_time_error"] = worst
-    return res
-
-
 def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> dict:
     run = _run_dir(run_path)
     out = (run / "firmware").resolve()
     elf = out / f"{SKETCH}.elf"
     if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
         build(run_path, quiet=quiet)
+    from gridwalk.motion import read_plan
     from gridwalk.robot import load_profile, plan_duration_s
+    from gridwalk.simcheck import check_against_plan, reproduces
 
     profile = load_profile(run_profile(run))
     plan = None
     if (run / "plan.json").is_file():
-        plan = json.loads((run / "plan.json").read_text()).get("motion")
+        try:
+            motion = json.loads((run / "plan.json").read_text(encoding="utf-8")).get("motion")
+        except (ValueError, AttributeError):
+            raise UserError(f"{run / 'plan.json'}: not a gridwalk plan (not a JSON object)") from None
+        plan = read_plan(motion, f"{run / 'plan.json'}: motion") if motion else None
     if limit_ms is None:
         limit_ms = 60000.0 + (plan_duration_s(profile, plan) * 1000.0 * 1.2 if plan else 1800000.0)
     summary = simulate(elf, out / "sim", limit_ms, build_dir=out / "build",
@@ -281,16 +231,16 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
         print(f"simavr: {s['end']} after {s['sim_ms'] / 1000:.1f} s simulated in {s['wall_s']:.1f} s "
               f"({s['speed_vs_real_time']:.1f}x real time); {s['pca9685']['bursts']} pose bursts; "
               f"log: {out / 'sim' / 'serial.log'}")
-        c = report.get("check")
-        if c:
-            ok = (c["poses"] == c["expected_poses"] and c.get("max_count_diff", 99) <= 1 and c["log_ends_done"]
-                  and not c["moved_after_done"] and c.get("worst_move_time_error", 1) <= 0.05)
+    c = report.get("check")
+    if c:
+        ok = reproduces(c)
+        if not quiet:
             print(f"check vs plan_poses: {c['poses']}/{c['expected_poses']} poses, max count diff "
                   f"{c.get('max_count_diff')}, worst move time error {100 * c.get('worst_move_time_error', 1):.2f}%, "
                   f"ends with done: {c['log_ends_done']}, moved after done: {c['moved_after_done']} -> "
                   f"{'OK' if ok else 'MISMATCH'}")
-            if not ok:
-                raise UserError(f"simulated firmware does not reproduce the plan (see {out / 'sim' / 'check.json'})")
+        if not ok:
+            raise UserError(f"simulated firmware does not reproduce the plan (see {out / 'sim' / 'check.json'})")
     return report
 
 

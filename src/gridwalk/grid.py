@@ -179,7 +179,7 @@ def read_map(spec: str) -> tuple[str, ...]:
     """A built-in map name (`4x4`, `8x8`) or a path to a map file -> rows."""
     if spec in BUILTIN_MAPS and not Path(spec).exists():
         return BUILTIN_MAPS[spec]
-    text = read_text(spec, f"map {spec}", missing_hint=" (or use a built-in map: 4x4, 8x8)")
+    text = read_text(spec, f"map {spec}", missing_hint=f" (or use a built-in map: {', '.join(BUILTIN_MAPS)})")
     return parse_map(text, source=f"map {spec}")
 
 

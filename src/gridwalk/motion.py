@@ -23,8 +23,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from gridwalk.errors import UserError
 from gridwalk.grid import ACTIONS
-from gridwalk.primitives import PRIMITIVES
+from gridwalk.primitives import PLAN_STEPS, PRIMITIVES
 
 CLOCKWISE = ("Up", "Right", "Down", "Left")
 MODES = ("heading", "paper")
@@ -44,13 +45,33 @@ class PerCall:
 
 @dataclass(frozen=True)
 class MotionStep:
-    primitive: str  # one of PRIMITIVES
+    primitive: str  # one of PRIMITIVES, or "stand" (calibration plans)
     count: int  # calls of that primitive, >= 1
     move: int  # index of the route move this step serves (0-based)
     why: str  # "turn left 90", "cell 3 of 6", ...
 
     def as_dict(self) -> dict:
         return {"primitive": self.primitive, "count": self.count, "move": self.move, "why": self.why}
+
+
+def read_plan(motion, where: str = "motion plan") -> list[MotionStep]:
+    """The steps of a plan read back from plan.json (`motion`: a list of {"primitive", "count", "move",
+    "why"}), checked: the one place a plan is validated as data; everything downstream takes MotionSteps."""
+    if not isinstance(motion, list):
+        raise UserError(f"{where}: must be a list of steps, got {type(motion).__name__}")
+    steps = []
+    for i, st in enumerate(motion):
+        if not isinstance(st, dict) or "primitive" not in st or "count" not in st:
+            raise UserError(f"{where} step {i}: must be a mapping with 'primitive' and 'count'")
+        name, count, move, why = st["primitive"], st["count"], st.get("move", 0), st.get("why", "")
+        if name not in PLAN_STEPS:
+            raise UserError(f"{where} step {i}: unknown primitive {name!r}; known: {', '.join(PLAN_STEPS)}")
+        if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= 0xFFFF:
+            raise UserError(f"{where} step {i}: count must be an integer 1..65535, got {count!r}")
+        if isinstance(move, bool) or not isinstance(move, int) or move < 0 or not isinstance(why, str):
+            raise UserError(f"{where} step {i}: 'move' must be an integer >= 0 and 'why' a string")
+        steps.append(MotionStep(name, count, move, why))
+    return steps
 
 
 def whole_calls(x: float) -> int:

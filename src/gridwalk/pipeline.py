@@ -48,9 +48,10 @@ class RunResult:
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
-    """The learner of a run. `auto` lengths: a try gets 4 x the shortest route (at least Gymnasium's 100), an
-    episode the paper's 1000 steps or one whole try if that is longer; explicit values are kept as given."""
-    try_steps = max(100, 4 * grid.shortest_length())
+    """The learner of a run: RunConfig's learner settings by name, with `auto` lengths resolved. A try gets
+    4 x the shortest route (at least Gymnasium's time limit), an episode the paper's steps or one whole try if
+    that is longer; explicit values are kept as given. The episode count is the budget's (`learn`)."""
+    try_steps = max(QLearningConfig.time_limit, 4 * grid.shortest_length())
     if cfg.episode == "block":
         time_limit = try_steps if cfg.time_limit == AUTO else cfg.time_limit
         max_steps = max(QLearningConfig.max_steps, time_limit) if cfg.max_steps == AUTO else cfg.max_steps
@@ -58,19 +59,24 @@ def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
     else:  # one try per episode: the episode's length is the try's
         max_steps = max(QLearningConfig.max_steps, try_steps) if cfg.max_steps == AUTO else cfg.max_steps
         time_limit = max_steps
-    return QLearningConfig(
-        alpha=cfg.alpha, gamma=cfg.gamma, max_steps=max_steps, eps_min=cfg.eps_min, eps_max=cfg.eps_max,
-        eps_decay=cfg.eps_decay, ties=cfg.ties, init=cfg.init, restart_in_episode=cfg.episode == "block",
-        time_limit=time_limit, seed=cfg.seed,
-    )
+    shared = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(QLearningConfig)
+              if f.name not in ("episodes", "max_steps", "time_limit")}
+    return QLearningConfig(**shared, max_steps=max_steps, time_limit=time_limit)
 
 
-def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
-    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile, plan_duration_s
+@dataclass(frozen=True)
+class RobotCounts:
+    """The robot's side of a plan for this run: calls per cell and per 90 deg turn, how counts are chosen, the
+    floor's cell size and the measured per-call figures (None for an uncalibrated profile)."""
 
-    grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
-    profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
-    profile = load_profile(str(profile_path))
+    forward_multiplier: int
+    turn_calls: tuple[int, int]
+    counts: str  # fixed or diffused, as resolved
+    cell_mm: float
+    per_call: PerCall | None
+
+
+def robot_counts(cfg: RunConfig, profile, profile_path) -> RobotCounts:
     per_call = per_call_figures(profile)
     cell_mm = profile.cell_size_mm if cfg.cell_cm == "profile" else 10.0 * float(cfg.cell_cm)
     if cfg.forward_multiplier != "profile":
@@ -81,7 +87,6 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
         multiplier = whole_calls(cell_mm / per_call.forward_mm)
     else:  # uncalibrated: scale the profile's multiplier with the cell
         multiplier = whole_calls(profile.forward_multiplier * cell_mm / profile.cell_size_mm)
-    turn_calls = tuple(profile.turn_calls_per_90)
     counts = cfg.counts
     if counts == AUTO:
         counts = "diffused" if per_call is not None and cfg.motion == "heading" else "fixed"
@@ -90,6 +95,11 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
                         "(make a calibrated one with `gridwalk calibrate fit`)")
     elif counts == "diffused" and cfg.motion != "heading":
         raise UserError("counts diffused: works in heading mode only (paper mode keeps the authors' counts)")
+    return RobotCounts(multiplier, tuple(profile.turn_calls_per_90), counts, cell_mm, per_call)
+
+
+def learn_route(cfg: RunConfig, grid: Grid, on_attempt=None) -> Learned:
+    """The learned route, or a UserError saying why there is no safe shortest one."""
     learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt)
     if not learned.ok:
         a = learned.attempts[-1]
@@ -99,17 +109,33 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
         raise UserError(
             f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
         )
-    gait_seconds = {p: gait_duration_s(profile, p) for p in PRIMITIVES}
-    plans = {m: plan_motion(learned.route.actions, forward_multiplier=multiplier, turn_calls=turn_calls, mode=m,
-                            heading=cfg.heading, counts=counts if m == cfg.motion else "fixed",
-                            per_call=per_call, cell_mm=cell_mm) for m in MODES}
-    estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
+    return learned
+
+
+def plans_by_mode(cfg: RunConfig, actions, rc: RobotCounts) -> dict[str, list[MotionStep]]:
+    """The plan of every motion mode (the run's own counts for its mode, fixed counts for the others)."""
+    return {m: plan_motion(actions, forward_multiplier=rc.forward_multiplier, turn_calls=rc.turn_calls, mode=m,
+                           heading=cfg.heading, counts=rc.counts if m == cfg.motion else "fixed",
+                           per_call=rc.per_call, cell_mm=rc.cell_mm) for m in MODES}
+
+
+def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
+    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile, plan_duration_s
+
+    grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
+    profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
+    profile = load_profile(str(profile_path))
+    rc = robot_counts(cfg, profile, profile_path)
+    learned = learn_route(cfg, grid, on_attempt)
+    plans = plans_by_mode(cfg, learned.route.actions, rc)
+    estimates = {m: plan_duration_s(profile, steps) for m, steps in plans.items()}
     q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
     end_point = None
-    if per_call is not None:
-        end_point = end_point_error(plans[cfg.motion], learned.route.cells, per_call, cell_mm, cfg.heading)
-    return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
-                     multiplier, turn_calls, q_opt, counts, cell_mm, per_call, end_point)
+    if rc.per_call is not None:
+        end_point = end_point_error(plans[cfg.motion], learned.route.cells, rc.per_call, rc.cell_mm, cfg.heading)
+    return RunResult(cfg, grid, learned, plans[cfg.motion], {p: gait_duration_s(profile, p) for p in PRIMITIVES},
+                     estimates, profile_path, rc.forward_multiplier, rc.turn_calls, q_opt, rc.counts, rc.cell_mm,
+                     rc.per_call, end_point)
 
 
 def per_call_figures(profile) -> PerCall | None:
@@ -152,7 +178,7 @@ def plan_json(res: RunResult) -> dict:
         "shortest_length": grid.shortest_length(),
         "episodes_used": lc.episodes,
         "learning": {
-            "episodes": "block" if lc.restart_in_episode else "try",
+            "episodes": lc.episode,
             "steps_per_episode": lc.max_steps,
             "time_limit": lc.time_limit,
             "alpha": lc.alpha, "gamma": lc.gamma,

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from gridwalk.cli import main
+from gridwalk.motion import read_plan
 from gridwalk.robot import load_profile, plan_duration_s
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,7 +29,7 @@ def test_plan_writes_a_route_less_run_folder(work, capsys):
     steps = [(s["primitive"], s["count"]) for s in plan["motion"]]
     assert steps == [("forward", 10), ("stand", 10), ("turn_left", 10), ("stand", 10), ("turn_right", 10)]
     assert plan["estimated_robot_seconds"] == pytest.approx(
-        plan_duration_s(load_profile(work / "cal" / "robot.toml"), plan["motion"]))
+        plan_duration_s(load_profile(work / "cal" / "robot.toml"), read_plan(plan["motion"])))
     h = (work / "cal" / "dataArray.h").read_text()
     assert "#define GW_PLAN_KIND_CALIBRATION 1" in h and "#define GW_ROUTE_LEN 0" in h
     assert "gw_route_actions[" not in h and "#define GW_PLAN_CODE_STAND 4" in h

@@ -6,6 +6,7 @@ import numpy as np
 
 from fwhelpers import parse_stream, plan_from_header, run_host
 
+from gridwalk.motion import read_plan
 from gridwalk.robot import gait_poses, offsets_to_servos, plan_poses
 from gridwalk.robot.gaits import GAIT_NAMES, gait
 
@@ -83,7 +84,7 @@ def test_paper_plan_stream(host_tool, profile, paper_header):
     plan = plan_from_header(paper_header)
     out = run_host(host_tool, "plan")
     t, counts = parse_stream(out)
-    ref = plan_poses(profile, plan)
+    ref = plan_poses(profile, read_plan(plan))
     assert len(t) == len(ref)
     assert np.abs(t - ref.t_ms).max() <= 1
     assert np.abs(counts - ref.counts).max() <= 1

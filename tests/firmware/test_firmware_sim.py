@@ -4,10 +4,11 @@ set-up, the start signal, bus failures, millis() wrap-around and determinism."""
 import json
 from pathlib import Path
 
-
 from fwhelpers import make_run
 
 from gridwalk import firmware as fwmod
+from gridwalk.motion import read_plan
+from gridwalk.simcheck import check_against_plan, read_trace
 
 SHORT = [{"primitive": "forward", "count": 1}, {"primitive": "turn_left", "count": 2},
          {"primitive": "reverse", "count": 1}, {"primitive": "turn_right", "count": 1}]
@@ -18,7 +19,7 @@ def _sim_run(tmp_path, plan=None, header=None, delay=3000, send=True, extra=(), 
     fwmod.build(str(run), start_delay_ms=delay, quiet=True)
     from gridwalk.robot import load_profile, plan_duration_s
     profile = load_profile(fwmod.run_profile(run))
-    plan = json.loads((run / "plan.json").read_text())["motion"]
+    plan = read_plan(json.loads((run / "plan.json").read_text())["motion"])
     if limit_ms is None:
         limit_ms = 20000 + 1000 * plan_duration_s(profile, plan) * 1.1 + max(delay, 0)
     s = fwmod.simulate(run / "firmware" / "gridwalk.elf", run / "firmware" / "sim", limit_ms,
@@ -28,7 +29,7 @@ def _sim_run(tmp_path, plan=None, header=None, delay=3000, send=True, extra=(), 
 
 
 def _assert_reproduces(s, profile, plan):
-    c = fwmod.check_against_plan(s, profile, plan)
+    c = check_against_plan(s, profile, plan)
     assert c["end"] == "done"
     assert c["poses"] == c["expected_poses"]
     assert c["max_count_diff"] <= 1
@@ -36,7 +37,7 @@ def _assert_reproduces(s, profile, plan):
     assert c["worst_move_time_error"] <= 0.05
     assert c["log_ends_done"] and not c["moved_after_done"]
     lines = [ln["text"] for ln in s["lines"]]
-    assert lines == ["ready"] + [f"step {i + 1}/{len(plan)} {st['primitive']} x{st['count']}"
+    assert lines == ["ready"] + [f"step {i + 1}/{len(plan)} {st.primitive} x{st.count}"
                                  for i, st in enumerate(plan)] + ["done"]
     return c
 
@@ -51,7 +52,7 @@ def test_paper_plan_in_simavr(tmp_path, profile, paper_header):
     assert p["mode1"] & 0x20 and not p["mode1"] & 0x10  # auto-increment, awake
     assert p["prescale_ignored"] == 0 and p["nacks"] == 0
     # one burst per pose, every burst the 12 channels at once (power-up neutral + the plan's stream)
-    times, poses = fwmod.read_trace(Path(s["trace"]))
+    times, poses = read_trace(Path(s["trace"]))
     assert p["bursts"] == c["expected_poses"] + 1
     assert all(sum(v >= 0 for v in pose) == 12 for pose in poses)
 
@@ -59,7 +60,7 @@ def test_paper_plan_in_simavr(tmp_path, profile, paper_header):
 def test_delay_start_and_neutral_wait(tmp_path):
     run, s, profile, plan = _sim_run(tmp_path, plan=SHORT, delay=700, send=False)
     _assert_reproduces(s, profile, plan)
-    times, _ = fwmod.read_trace(Path(s["trace"]))
+    times, _ = read_trace(Path(s["trace"]))
     ready = s["lines"][0]["t_ms"]
     assert times[0] < ready  # neutral written before "ready"
     assert 700 <= times[1] - times[0] <= 720  # the plan's t = 0 comes after the configured delay
@@ -68,7 +69,7 @@ def test_delay_start_and_neutral_wait(tmp_path):
 def test_serial_start_only(tmp_path):
     run, s, profile, plan = _sim_run(tmp_path, plan=SHORT, delay=-1, send=True)
     _assert_reproduces(s, profile, plan)
-    times, _ = fwmod.read_trace(Path(s["trace"]))
+    times, _ = read_trace(Path(s["trace"]))
     assert fwmod.SIM_START_MS <= times[1] <= fwmod.SIM_START_MS + 5
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from gridwalk.errors import UserError
+from gridwalk.motion import MotionStep, read_plan
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.robot import (
     GAIT_NAMES,
@@ -144,7 +145,7 @@ def test_ticks_round_half_up():
 
 
 def test_plan_poses_concatenates_gait_calls():
-    plan = [{"primitive": "forward", "count": 2, "cell": [0, 0]}, {"primitive": "turn_left", "count": 1}]
+    plan = [MotionStep("forward", 2, 0, ""), MotionStep("turn_left", 1, 1, "")]
     s = plan_poses(P, plan)
     assert isinstance(s, PoseStream)
     assert s.duration_s == pytest.approx(2 * 4.9 + 2.7) == plan_duration_s(P, plan)
@@ -160,20 +161,27 @@ def test_plan_poses_concatenates_gait_calls():
 
 
 def test_plan_time_from_profile():
-    plan = [{"primitive": "forward", "count": P.forward_multiplier},
-            {"primitive": "turn_right", "count": P.turn_calls_per_90[1]}]
+    plan = [MotionStep("forward", P.forward_multiplier, 0, ""), MotionStep("turn_right", P.turn_calls_per_90[1], 0, "")]
     assert plan_duration_s(P, plan) == pytest.approx(9 * 4.9 + 9 * 2.7)
     assert plan_poses(P, []).duration_s == 0.0
 
 
 @pytest.mark.parametrize("plan,words", [
     ([{"primitive": "jump", "count": 1}], "unknown primitive 'jump'"),
-    ([{"primitive": "forward", "count": 0}], "count must be an integer >= 1"),
-    ([{"primitive": "forward", "count": "3"}], "count must be an integer >= 1"),
-    ([{"primitive": "forward", "count": True}], "count must be an integer >= 1"),
+    ([{"primitive": "forward", "count": 0}], "count must be an integer 1..65535"),
+    ([{"primitive": "forward", "count": "3"}], "count must be an integer 1..65535"),
+    ([{"primitive": "forward", "count": True}], "count must be an integer 1..65535"),
     ([{"primitive": "forward"}], "must be a mapping with 'primitive' and 'count'"),
     (["forward"], "must be a mapping"),
+    ({"primitive": "forward"}, "must be a list of steps"),
+    ([{"primitive": "forward", "count": 1, "move": -1}], "'move' must be an integer >= 0"),
 ])
-def test_bad_plans_refused(plan, words):
+def test_bad_plans_refused_where_they_are_read(plan, words):
+    """A plan read back from plan.json is checked once, by read_plan; the pose expansion takes MotionSteps."""
     with pytest.raises(UserError, match=words):
-        plan_poses(P, plan)
+        read_plan(plan)
+
+
+def test_a_read_plan_is_the_planners_steps():
+    steps = [MotionStep("forward", 9, 0, "cell 1 of 1"), MotionStep("stand", 2, 1, "")]
+    assert read_plan([s.as_dict() for s in steps]) == steps

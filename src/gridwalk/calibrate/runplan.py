@@ -16,7 +16,7 @@ from pathlib import Path
 
 from gridwalk import __version__
 from gridwalk.errors import UserError
-from gridwalk.motion import MotionStep, call_totals
+from gridwalk.motion import MotionStep, call_totals, read_plan
 from gridwalk.primitives import PLAN_STEPS, STAND
 
 MEASURE = (
@@ -78,7 +78,7 @@ def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float
         "motion": motion,
         "motion_calls": totals,
         "gait_seconds": {p: gait_duration_s(profile, p) for p in PLAN_STEPS},
-        "estimated_robot_seconds": round(plan_duration_s(profile, motion), 3),
+        "estimated_robot_seconds": round(plan_duration_s(profile, steps), 3),
     }
 
 
@@ -90,7 +90,7 @@ def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> No
     from gridwalk.pipeline import dumps_json
     from gridwalk.runs import atomic_dir
 
-    steps = [MotionStep(s["primitive"], s["count"], 0, s["why"]) for s in plan["motion"]]
+    steps = read_plan(plan["motion"])
     c = plan["calibration"]
     with atomic_dir(out) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")

@@ -19,7 +19,7 @@ from gridwalk.grid import Grid
 from gridwalk.learn.qlearning import History, QLearningConfig, train
 from gridwalk.route import Route, check_route, greedy_route
 
-FIRST_BUDGET = 500
+FIRST_BUDGET = QLearningConfig.episodes  # the paper's 500
 GROWTH = 4
 
 

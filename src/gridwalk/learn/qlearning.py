@@ -8,7 +8,7 @@ machine and in both implementations.
 What an "episode" is (see docs/learning.md): by default the authors' notebook reading, a block of
 `max_steps` (1000) environment steps in which the environment restarts whenever the agent reaches the goal,
 falls into a hole or hits the `time_limit` (100, Gymnasium's TimeLimit for FrozenLake-v1); epsilon decays once
-per block. With `restart_in_episode=False` it is the tutorial reading: one try, ended by a hole, the goal or
+per block (`episode="block"`). With `episode="try"` it is the tutorial reading: one try, ended by a hole, the goal or
 `max_steps`.
 """
 
@@ -23,6 +23,7 @@ from gridwalk.grid import MOVES, Grid
 
 TIES = ("first", "random")
 INITS = ("zero", "optimistic", "heuristic")
+EPISODE_KINDS = ("block", "try")
 
 
 @dataclass(frozen=True)
@@ -38,8 +39,8 @@ class QLearningConfig:
     # Q at the start: 0 (the paper); "optimistic" 1, the largest return; "heuristic" gamma ** (Manhattan
     # distance to the goal after the move), an upper bound of the true value that ignores holes (see initial_q)
     init: str = "zero"
-    restart_in_episode: bool = True
-    time_limit: int = 100
+    episode: str = "block"  # "block": the authors' max_steps blocks with restarts; "try": one try per episode
+    time_limit: int = 100  # steps of one try in a block: Gymnasium's TimeLimit for FrozenLake-v1
     seed: int = 0
 
 
@@ -53,10 +54,9 @@ class History:
     success: np.ndarray  # bool: reached the goal at least once
 
 
-def epsilon_schedule(cfg: QLearningConfig, first: int = 0, count: int | None = None) -> np.ndarray:
+def epsilon_schedule(cfg: QLearningConfig) -> np.ndarray:
     """eps(e) = eps_min + (eps_max - eps_min) * exp(-decay * e), vectorised (one exp per episode is slow)."""
-    n = cfg.episodes - first if count is None else count
-    e = np.arange(first, first + n, dtype=np.float64)
+    e = np.arange(cfg.episodes, dtype=np.float64)
     return cfg.eps_min + (cfg.eps_max - cfg.eps_min) * np.exp(-cfg.eps_decay * e)
 
 
@@ -169,7 +169,7 @@ def _run(loop, grid: Grid, cfg: QLearningConfig):
     with np.errstate(over="ignore"):  # splitmix64 wraps on purpose
         loop(grid.next_state, grid.terminal, grid.reward, np.int64(grid.state(grid.start)), q, eps,
              float(cfg.alpha), float(cfg.gamma), np.int64(cfg.max_steps), np.int64(cfg.time_limit),
-             bool(cfg.restart_in_episode), cfg.ties == "random", rng, ret, steps, success)
+             cfg.episode == "block", cfg.ties == "random", rng, ret, steps, success)
     return q, History(ret=ret, steps=steps, epsilon=eps, success=success)
 
 

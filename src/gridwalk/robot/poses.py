@@ -8,13 +8,14 @@ forgot to record it). Interpolation is in servo degrees: the paper's servo speed
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from gridwalk.errors import UserError
-from gridwalk.robot.gaits import GAIT_NAMES, Gait, gait
+from gridwalk.motion import MotionStep
+from gridwalk.robot.gaits import Gait, gait
 from gridwalk.robot.kinematics import joint_to_servo_deg, offsets_to_servos, servo_deg_to_counts, theta0
 from gridwalk.robot.profile import RobotProfile
 
@@ -93,27 +94,11 @@ def gait_poses(profile: RobotProfile, name: str, count: int = 1) -> PoseStream:
     return _stream(profile, [(name, count)])
 
 
-def plan_poses(profile: RobotProfile, plan) -> PoseStream:
-    """Expand a motion plan (steps {"primitive": name, "count": n >= 1}, extra keys ignored) into poses."""
-    steps = []
-    for i, st in enumerate(plan):
-        if not isinstance(st, dict) or "primitive" not in st or "count" not in st:
-            raise UserError(f"motion plan step {i}: must be a mapping with 'primitive' and 'count'")
-        name, count = st["primitive"], st["count"]
-        if name not in GAIT_NAMES:
-            raise UserError(f"motion plan step {i}: unknown primitive {name!r}; known: {', '.join(GAIT_NAMES)}")
-        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-            raise UserError(f"motion plan step {i}: count must be an integer >= 1, got {count!r}")
-        steps.append((name, int(count)))
-    return _stream(profile, steps)
+def plan_poses(profile: RobotProfile, steps: Sequence[MotionStep]) -> PoseStream:
+    """Expand a motion plan (MotionSteps; `gridwalk.motion.read_plan` makes them from plan.json) into poses."""
+    return _stream(profile, [(st.primitive, st.count) for st in steps])
 
 
-def plan_duration_s(profile: RobotProfile, plan) -> float:
+def plan_duration_s(profile: RobotProfile, steps: Sequence[MotionStep]) -> float:
     """Duration of a motion plan without expanding it: sum of count * gait duration."""
-    total = 0
-    for i, st in enumerate(plan):
-        name, count = st.get("primitive"), st.get("count")
-        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-            raise UserError(f"motion plan step {i}: count must be an integer >= 1, got {count!r}")
-        total += int(count) * gait(profile, name).duration_ms
-    return total / 1000.0
+    return sum(st.count * gait(profile, st.primitive).duration_ms for st in steps) / 1000.0
