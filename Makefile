@@ -4,7 +4,7 @@
 PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
-APT_PKGS := g++ make gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev
+APT_PKGS := g++ make gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev chromium
 SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: demo test apt venv bench clean

@@ -58,9 +58,10 @@ def _say(msg: str) -> None:
     print(msg, flush=True)
 
 
-def _console():
-    """A rich console on stderr when a person is watching, else None (pipes and CI stay plain)."""
-    if not sys.stderr.isatty():
+def _console(quiet: bool = False):
+    """A rich console on stderr when a person is watching (stdout and stderr terminals), else None: pipes, CI
+    and --quiet stay plain."""
+    if quiet or not (sys.stdout.isatty() and sys.stderr.isatty()):
         return None
     from rich.console import Console
 
@@ -75,6 +76,35 @@ def _attempt_printer(console):
     return show
 
 
+def _short(items: list[str], head: int = 10, tail: int = 2) -> str:
+    return " ".join(items if len(items) <= head + tail + 1 else [*items[:head], "...", *items[-tail:]])
+
+
+def summary_table(plan: dict, out: str, mode: str, files: list[str], seconds: float) -> str:
+    """The end of `gridwalk run`: what the robot will do and where everything went, one row per topic."""
+    est = plan["estimated_robot_seconds_by_mode"]
+    attempts = plan["learning"]["attempts"]
+    other = ", ".join(f"{m} mode {v:.1f} s ({v / 60:.1f} min)" for m, v in est.items() if m != mode)
+    rows = [
+        ("route", f"{plan['route_length']} moves (shortest {plan['shortest_length']}): "
+                  + _short(plan["actions"])),
+        ("cells", f"{len(plan['cells'])}, Table I (x,y): " + _short([f"({x},{y})" for x, y in plan["coords"]])),
+        ("learned", f"{plan['episodes_used']} episodes"
+                    + (f" (attempt {len(attempts)} of --episodes auto)" if len(attempts) > 1 else "")),
+        ("motion", f"{len(plan['motion'])} steps, {sum(plan['motion_calls'].values())} gait calls"),
+        ("robot time", f"{mode} mode {est[mode]:.1f} s ({est[mode] / 60:.1f} min) <- this plan"
+                       + (f"; {other}" if other else "")),
+        ("files", f"{out.rstrip('/')}/ " + " ".join(files)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines) + f"\n{'':<{width}}  written in {seconds:.2f} s"
+
+
+RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training.csv", "config.toml", "map.txt",
+             "robot.toml"]
+
+
 def cmd_run(args) -> int:
     from gridwalk import pipeline
     from gridwalk.config import resolve
@@ -84,23 +114,33 @@ def cmd_run(args) -> int:
     out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
     check_out_dir(out)
     t0 = time.perf_counter()
-    console = _console()
-    if console is None:
-        res = pipeline.compute(cfg)
-    else:
-        with console.status("learning ..."):
-            res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
-    plan = pipeline.write(res, out)
-    est = plan["estimated_robot_seconds_by_mode"]
-    _say(f"route ({plan['route_length']} moves, shortest {plan['shortest_length']}): {' '.join(plan['actions'])}")
-    _say(f"coords: {' '.join(f'({x},{y})' for x, y in plan['coords'])}")
-    _say(f"learned in {plan['episodes_used']} episodes; motion plan: {len(plan['motion'])} steps, "
-         f"{sum(plan['motion_calls'].values())} gait calls")
-    _say("estimated robot time: " + ", ".join(
-        f"{m} mode {v:.1f} s ({v / 60:.1f} min){' <- this plan' if m == cfg.motion else ''}"
-        for m, v in est.items()))
-    _say(f"wrote {out}/ (plan.json, dataArray.h, q_table.npy, q_table.csv, training.csv, config.toml) "
-         f"in {time.perf_counter() - t0:.2f} s")
+    painter = None
+    if not args.no_report:
+        from gridwalk.report import available
+        from gridwalk.report.build import NOT_AVAILABLE
+        from gridwalk.report.painter import Painter
+
+        if available():
+            painter = Painter.start()  # imports matplotlib on the other core while this one learns
+        else:
+            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    try:
+        console = _console(args.quiet)
+        if console is None:
+            res = pipeline.compute(cfg)
+        else:
+            with console.status("learning ..."):
+                res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
+        plan = pipeline.write(res, out)
+        files = list(RUN_FILES)
+        if painter is not None:
+            drawn = painter.draw(out)
+            files.append(f"report/ ({', '.join(drawn.pictures)}, report.html)")
+    finally:
+        if painter is not None:
+            painter.close()
+    if not args.quiet:
+        _say(summary_table(plan, out, cfg.motion, files, time.perf_counter() - t0))
     return 0
 
 
@@ -124,7 +164,7 @@ def cmd_batch(args) -> int:
     out = Path(base.out or "runs/batch")
     check_out_dir(str(out))
     rows, used, failed = [], set(), 0
-    console = _console()
+    console = _console(args.quiet)
     progress = None
     if console is not None:
         from rich.progress import Progress
@@ -142,6 +182,10 @@ def cmd_batch(args) -> int:
         try:
             res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
             plan = pipeline.write(res, str(out / name))
+            if args.report:
+                from gridwalk.report import write as write_report
+
+                write_report(out / name)
             rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
                          plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
         except UserError as e:
@@ -162,7 +206,8 @@ def cmd_batch(args) -> int:
     tmp = out / ".summary.csv.tmp"
     tmp.write_text(buf.getvalue(), encoding="utf-8")
     os.replace(tmp, out / "summary.csv")
-    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+    if not args.quiet:
+        _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
     if failed:
         print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -174,22 +219,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"gridwalk {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, ...)")
+    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, report/ ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
+    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
     batch.add_argument("maps", nargs="*", help="map files")
     batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
     _add_run_flags(batch, skip=("--map",))
+    batch.add_argument("--report", action="store_true", help="also draw OUT/<map>/report/ for every solved map")
+    batch.add_argument("--quiet", action="store_true", help="print nothing but errors")
     batch.set_defaults(func=cmd_batch)
 
     from gridwalk import firmware
+    from gridwalk.report import cli as report_cli
     from gridwalk.robot import cli as robot_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
+    report_cli.register(sub)
     return p
 
 
@@ -198,7 +249,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot or firmware (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
         return int(args.func(args) or 0)
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line

@@ -60,10 +60,12 @@ def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
     )
 
 
-def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
+def compute(cfg: RunConfig, on_attempt=None, rows=None) -> RunResult:
+    """rows: the map's rows given directly (the Python API), instead of reading cfg.map."""
     from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile, plan_duration_s
 
-    grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
+    grid = make_grid(read_map(cfg.map) if rows is None else tuple(rows), slippery=cfg.slippery,
+                     source=f"map {cfg.map}")
     profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
     profile = load_profile(str(profile_path))
     multiplier = profile.forward_multiplier if cfg.forward_multiplier == "profile" else int(cfg.forward_multiplier)
@@ -162,13 +164,26 @@ def _csv(header, rows) -> str:
     return buf.getvalue()
 
 
+TRAINING_COLUMNS = ("attempt", "episode", "return", "steps", "epsilon", "success")
+
+
+def training_csv(learned: Learned) -> str:
+    """One row per episode of every attempt (1-based, as plan.json's `learning.attempts` lists them); the last
+    attempt is the one whose Q-table the run keeps."""
+    def rows():
+        for k, a in enumerate(learned.attempts, 1):
+            h = a.history if a.history is not None else learned.history
+            yield from zip([k] * len(h.ret), range(len(h.ret)), h.ret.tolist(), h.steps.tolist(),
+                           h.epsilon.tolist(), h.success.astype(int).tolist())
+    return _csv(TRAINING_COLUMNS, rows())
+
+
 def write(res: RunResult, out: str) -> dict:
     """The run folder, atomically; returns plan.json's content."""
     import tomli_w
 
     grid, learned = res.grid, res.learned
     plan = plan_json(res)
-    h = learned.history
     with atomic_dir(out) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
         np.save(tmp / "q_table.npy", learned.q)
@@ -176,10 +191,7 @@ def write(res: RunResult, out: str) -> dict:
         n_cols = grid.shape[1]
         q_rows = ([s, s // n_cols, s % n_cols, *v] for s, v in enumerate(learned.q.tolist()))
         (tmp / "q_table.csv").write_text(_csv(["state", "row", "col", *ACTIONS], q_rows), encoding="utf-8")
-        t_rows = zip(range(len(h.ret)), h.ret.tolist(), h.steps.tolist(), h.epsilon.tolist(),
-                     h.success.astype(int).tolist())
-        (tmp / "training.csv").write_text(_csv(["episode", "return", "steps", "epsilon", "success"], t_rows),
-                                          encoding="utf-8")
+        (tmp / "training.csv").write_text(training_csv(learned), encoding="utf-8")
         (tmp / "dataArray.h").write_text(
             render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
                           map_rows=grid.rows), encoding="utf-8")

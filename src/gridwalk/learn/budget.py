@@ -11,7 +11,7 @@ is a pure function of the config. A fixed `--episodes N` is one attempt.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,7 @@ class Attempt:
     episodes: int
     init: str
     problem: str | None  # None = shortest and safe
+    history: History | None = field(default=None, repr=False, compare=False)  # its episodes, for the report
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ def learn(grid: Grid, base: QLearningConfig, episodes: int | str, cap: int, on_a
         q, hist = train(grid, cfg)
         route = greedy_route(grid, q)
         problem = check_route(grid, route)
-        attempts.append(Attempt(n, init, problem))
+        attempts.append(Attempt(n, init, problem, hist))
         if on_attempt:
             on_attempt(attempts[-1])
         if problem is None:

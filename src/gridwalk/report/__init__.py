@@ -1,0 +1,14 @@
+"""Pictures of a run and one self-contained page that shows it all: `RUN_DIR/report/`.
+
+    from gridwalk import report
+    report.write("runs/paper")            # -> runs/paper/report/ (PNG figures + report.html)
+    fig = report.figure("runs/paper", "grid")   # one matplotlib Figure, e.g. for a notebook
+
+The figures are drawn from the run folder's files, so `gridwalk report RUN_DIR` redraws them after
+`gridwalk firmware build|sim` or `gridwalk twin` added their outputs. matplotlib (Agg) is imported only when
+something is drawn.
+"""
+
+from gridwalk.report.build import FIGURES, available, figure, write
+
+__all__ = ["FIGURES", "available", "figure", "write"]

@@ -1,0 +1,104 @@
+"""Draw a run folder's figures and its page into RUN_DIR/report/, atomically (agreement 1: runs.atomic_dir)."""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from gridwalk.errors import UserError
+from gridwalk.report import figures
+from gridwalk.report.data import RunFolder, load
+from gridwalk.runs import atomic_dir
+
+# name -> (draw function, whether the run folder has what it needs, caption for the page)
+FIGURES = {
+    "grid": (figures.grid, lambda r: True,
+             "Left: the value the learner gives each cell (brighter = closer to the goal) and, on small maps, "
+             "its greedy action. Right: the route the robot walks, with the paper's Table I coordinates "
+             "(x = column, y = row from the bottom), its start heading and the cells where it turns."),
+    "training": (figures.training, lambda r: r.training is not None,
+                 "Per episode of each learning attempt: goals reached (or return), the success rate and the "
+                 "exploration rate epsilon = 0.01 + 0.99·exp(−0.01·episode). `--episodes auto` retries with "
+                 "more episodes only when the greedy route is not a shortest safe one."),
+    "plan": (figures.plan, lambda r: True,
+             "The motion plan as the robot will run it: each bar is one primitive called several times in a "
+             "row; the second row is the same route walked the authors' way, for comparison."),
+    "firmware": (figures.firmware, lambda r: r.firmware_size is not None or r.sim_summary is not None,
+                 "The UNO firmware built with this plan (`gridwalk firmware build`) and, after `gridwalk "
+                 "firmware sim`, the step log of that very ELF in simavr against the plan's timeline."),
+    "twin": (figures.twin, lambda r: r.twin is not None,
+             "The MuJoCo twin (`gridwalk twin`): where randomised trials end around the goal cell and what "
+             "one gait call does."),
+}
+MAX_EMBED_BYTES = 20_000_000  # a picture another stage drew is embedded only up to this size
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@dataclass(frozen=True)
+class Written:
+    folder: Path  # RUN_DIR/report
+    pictures: tuple[str, ...]  # file names of the PNGs drawn
+    seconds: float
+
+    @property
+    def html(self) -> Path:
+        return self.folder / "report.html"
+
+
+def figure(run_dir_or_run, name: str):
+    """One figure of a run folder as a matplotlib Figure (None if the run has nothing to draw for it)."""
+    run = run_dir_or_run if isinstance(run_dir_or_run, RunFolder) else load(run_dir_or_run)
+    if name not in FIGURES:
+        raise UserError(f"figure {name!r}: want one of {', '.join(FIGURES)}")
+    draw, have, _ = FIGURES[name]
+    return draw(run) if have(run) else None
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    figures.save(fig, buf)
+    return buf.getvalue()
+
+
+def _foreign_png(path: Path) -> bytes | None:
+    try:
+        if path.stat().st_size > MAX_EMBED_BYTES:
+            return None
+        data = path.read_bytes()
+    except OSError:
+        return None
+    return data if data.startswith(PNG_MAGIC) else None
+
+
+def available() -> bool:
+    """Whether matplotlib (the `report` extra) is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("matplotlib") is not None
+
+
+NOT_AVAILABLE = "matplotlib is not installed (pip install 'gridwalk[report]')"
+
+
+def write(run_dir: str | Path) -> Written:
+    """RUN_DIR/report/: one PNG per figure the run has data for, and report.html that embeds them all."""
+    from gridwalk.report.page import render
+
+    t0 = time.perf_counter()
+    if not available():
+        raise UserError(f"report: {NOT_AVAILABLE}")
+    run = load(run_dir)
+    drawn: list[tuple[str, str, bytes, str]] = []  # (file, title, png, caption)
+    for name, (draw, have, caption) in FIGURES.items():
+        if have(run):
+            fig = draw(run)
+            if fig is not None:
+                drawn.append((f"{name}.png", name, _png(fig), caption))
+    others = [(title, data) for title, p in run.pictures if (data := _foreign_png(p)) is not None]
+    with atomic_dir(Path(run_dir) / "report") as tmp:
+        for file, _, data, _ in drawn:
+            (tmp / file).write_bytes(data)
+        (tmp / "report.html").write_text(render(run, drawn, others), encoding="utf-8")
+    return Written(Path(run_dir) / "report", tuple(f for f, *_ in drawn), time.perf_counter() - t0)

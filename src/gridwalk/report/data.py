@@ -1,0 +1,112 @@
+"""What a report shows, read from a run folder: the run's own files, and the optional outputs of the later
+stages (firmware build and simulation, twin, calibration) when they are there. Reading never writes."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gridwalk.errors import UserError
+from gridwalk.files import read_text
+
+TRAINING_FIELDS = ("attempt", "episode", "return", "steps", "epsilon", "success")
+
+
+@dataclass
+class RunFolder:
+    path: Path
+    plan: dict
+    config: dict  # config.toml, resolved
+    training: dict[str, np.ndarray] | None = None  # columns of training.csv; "attempt" 1.. (1 if absent)
+    q: np.ndarray | None = None  # (states, 4)
+    firmware_size: dict | None = None  # firmware/size.json (gridwalk firmware build)
+    sim_summary: dict | None = None  # firmware/sim/summary.json (gridwalk firmware sim): "lines" with t_ms, text
+    sim_check: dict | None = None  # firmware/sim/check.json: the simulated poses against the plan's
+    twin: dict | None = None  # twin/twin.json (gridwalk twin)
+    calibration: dict[str, dict] = field(default_factory=dict)  # calibration/*.json by file stem
+    pictures: list[tuple[str, Path]] = field(default_factory=list)  # PNGs other stages drew: (title, path)
+
+    @property
+    def rows(self) -> list[str]:
+        return list(self.plan["map"])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.plan["map"]), len(self.plan["map"][0])
+
+
+def _json(path: Path, what: str) -> dict | None:
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(read_text(path, what))
+    except json.JSONDecodeError as e:
+        raise UserError(f"{what}: not valid JSON ({e.msg}, line {e.lineno})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{what}: not a JSON object")
+    return data
+
+
+def read_training(path: Path) -> dict[str, np.ndarray]:
+    """training.csv -> columns. Older run folders have no attempt column: one attempt."""
+    text = read_text(path, f"{path}")
+    header, _, body = text.partition("\n")
+    names = header.strip().split(",")
+    missing = [n for n in TRAINING_FIELDS[1:] if n not in names]
+    if missing:
+        raise UserError(f"{path}: no column {missing[0]!r} (want {', '.join(TRAINING_FIELDS)})")
+    try:
+        table = np.loadtxt(body.splitlines(), delimiter=",", ndmin=2) if body.strip() else np.empty((0, len(names)))
+    except ValueError as e:
+        raise UserError(f"{path}: not a table of numbers ({e})") from None
+    cols = {n: table[:, i] for i, n in enumerate(names)}
+    if "attempt" not in cols:
+        cols["attempt"] = np.ones(len(table))
+    return {n: cols[n] for n in TRAINING_FIELDS}
+
+
+def load(run_dir: str | Path) -> RunFolder:
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise UserError(f"run folder {run_dir}: not a folder")
+    plan = _json(d / "plan.json", f"run folder {run_dir}: plan.json")
+    if plan is None:
+        raise UserError(f"run folder {run_dir}: no plan.json (make one with `gridwalk run ... --out {run_dir}`)")
+    for key in ("map", "actions", "cells", "coords", "motion"):
+        if key not in plan:
+            raise UserError(f"run folder {run_dir}: plan.json has no {key!r}")
+    config = {}
+    if (d / "config.toml").is_file():
+        try:
+            config = tomllib.loads(read_text(d / "config.toml", f"{d / 'config.toml'}"))
+        except tomllib.TOMLDecodeError as e:
+            raise UserError(f"{d / 'config.toml'}: not valid TOML ({e})") from None
+    run = RunFolder(d, plan, config)
+    if (d / "training.csv").is_file():
+        run.training = read_training(d / "training.csv")
+    if (d / "q_table.npy").is_file():
+        q = np.load(d / "q_table.npy", allow_pickle=False)
+        n_rows, n_cols = run.shape
+        if q.shape == (n_rows * n_cols, 4):
+            run.q = q
+    fw = d / "firmware"
+    run.firmware_size = _json(fw / "size.json", f"{fw / 'size.json'}")
+    run.sim_summary = _json(fw / "sim" / "summary.json", f"{fw / 'sim' / 'summary.json'}")
+    check = _json(fw / "sim" / "check.json", f"{fw / 'sim' / 'check.json'}")
+    run.sim_check = check.get("check") if check else None
+    run.twin = _json(d / "twin" / "twin.json", f"{d / 'twin' / 'twin.json'}")
+    if (d / "twin" / "trajectory.png").is_file():
+        run.pictures.append(("Digital twin: the simulated walk (gridwalk twin)", d / "twin" / "trajectory.png"))
+    cal = d / "calibration"
+    if cal.is_dir():
+        for p in sorted(cal.glob("*.json")):
+            data = _json(p, str(p))
+            if data is not None:
+                run.calibration[p.stem] = data
+        for p in sorted(cal.glob("*.png")):
+            run.pictures.append((f"Calibration: {p.stem.replace('_', ' ')} (gridwalk calibrate)", p))
+    return run
