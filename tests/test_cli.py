@@ -34,7 +34,7 @@ def test_run_writes_every_output(work, capsys):
     assert main(["run", "--map", "paper.txt", "--out", "out"]) == 0
     files = sorted(p.name for p in (work / "out").iterdir())
     assert files == ["config.toml", "dataArray.h", "map.txt", "plan.json", "q_table.csv", "q_table.npy",
-                     "robot.toml", "training.csv"]
+                     "report", "robot.toml", "training.csv"]
     plan = json.loads((work / "out" / "plan.json").read_text())
     assert plan["actions"] == PAPER_ROUTE
     assert plan["map"] == list(PAPER) and plan["start"] == [0, 0] and plan["goal"] == [3, 3]

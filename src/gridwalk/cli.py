@@ -106,14 +106,15 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
 
 
 def cmd_run(args) -> int:
-    from gridwalk import pipeline
     from gridwalk.config import resolve
+    from gridwalk.grid import read_map
     from gridwalk.runs import check_out_dir
 
+    t0 = time.perf_counter()
     cfg = resolve(args.config, _overrides(args))
     out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
     check_out_dir(out)
-    t0 = time.perf_counter()
+    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
     painter = None
     if not args.no_report:
         from gridwalk.report import available
@@ -125,12 +126,14 @@ def cmd_run(args) -> int:
         else:
             print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
     try:
+        from gridwalk import pipeline
+
         console = _console(args.quiet)
         if console is None:
-            res = pipeline.compute(cfg)
+            res = pipeline.compute(cfg, rows=rows)
         else:
             with console.status("learning ..."):
-                res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
+                res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
         plan = pipeline.write(res, out)
         files = list(RUN_FILES)
         if painter is not None:
