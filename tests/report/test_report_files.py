@@ -204,3 +204,12 @@ def test_import_gridwalk_stays_light():
     assert loaded("import gridwalk; gridwalk.run") == "[]"  # the API loads the pipeline when called
     assert loaded("import gridwalk") == "[]"
     assert loaded("import gridwalk.report, gridwalk.cli; gridwalk.cli.build_parser()") == "['numpy']"
+
+
+def test_a_calibration_run_has_a_report_without_a_map(tmp_path):
+    out = tmp_path / "cal"
+    assert main(["calibrate", "plan", "--out", str(out)]) == 0
+    assert main(["report", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in (out / "report").iterdir()) == ["plan.png", "report.html"]
+    text = (out / "report" / "report.html").read_text()
+    assert "What to measure" in text and "calibrate fit" in text

@@ -14,11 +14,11 @@ from gridwalk.runs import atomic_dir
 
 # name -> (draw function, whether the run folder has what it needs, caption for the page)
 FIGURES = {
-    "grid": (figures.grid, lambda r: True,
+    "grid": (figures.grid, lambda r: r.kind == "route",
              "Left: the value the learner gives each cell (brighter = closer to the goal) and, on small maps, "
              "its greedy action. Right: the route the robot walks, with the paper's Table I coordinates "
              "(x = column, y = row from the bottom), its start heading and the cells where it turns."),
-    "training": (figures.training, lambda r: r.training is not None,
+    "training": (figures.training, lambda r: r.kind == "route" and r.training is not None,
                  "Per episode of each learning attempt: goals reached (or return), the success rate and the "
                  "exploration rate epsilon = 0.01 + 0.99·exp(−0.01·episode). `--episodes auto` retries with "
                  "more episodes only when the greedy route is not a shortest safe one."),

@@ -31,6 +31,11 @@ class RunFolder:
     pictures: list[tuple[str, Path]] = field(default_factory=list)  # PNGs other stages drew: (title, path)
 
     @property
+    def kind(self) -> str:
+        """"route" (a learned map) or "calibration" (`gridwalk calibrate plan`: no map, no route)."""
+        return self.plan.get("kind", "route")
+
+    @property
     def rows(self) -> list[str]:
         return list(self.plan["map"])
 
@@ -76,7 +81,8 @@ def load(run_dir: str | Path) -> RunFolder:
     plan = _json(d / "plan.json", f"run folder {run_dir}: plan.json")
     if plan is None:
         raise UserError(f"run folder {run_dir}: no plan.json (make one with `gridwalk run ... --out {run_dir}`)")
-    for key in ("map", "actions", "cells", "coords", "motion"):
+    need = ("motion",) if plan.get("kind") == "calibration" else ("map", "actions", "cells", "coords", "motion")
+    for key in need:
         if key not in plan:
             raise UserError(f"run folder {run_dir}: plan.json has no {key!r}")
     config = {}
@@ -88,7 +94,7 @@ def load(run_dir: str | Path) -> RunFolder:
     run = RunFolder(d, plan, config)
     if (d / "training.csv").is_file():
         run.training = read_training(d / "training.csv")
-    if (d / "q_table.npy").is_file():
+    if (d / "q_table.npy").is_file() and run.kind == "route":
         q = np.load(d / "q_table.npy", allow_pickle=False)
         n_rows, n_cols = run.shape
         if q.shape == (n_rows * n_cols, 4):

@@ -312,6 +312,8 @@ def mode_steps(run: RunFolder) -> dict[str, list[dict]]:
     from gridwalk.motion import MODES, plan_motion
 
     plan = run.plan
+    if run.kind != "route":
+        return {run.kind: plan["motion"]}
     mode = plan.get("motion_mode", "heading")
     out = {mode: plan["motion"]}
     turn = plan.get("turn_calls_per_90")
@@ -362,23 +364,28 @@ def plan(run: RunFolder):
     Figure = _mpl()
     gait_seconds = run.plan.get("gait_seconds", {})
     by_mode = mode_steps(run)
-    est = run.plan.get("estimated_robot_seconds_by_mode", {})
-    mine = run.plan.get("motion_mode", "heading")
+    est = dict(run.plan.get("estimated_robot_seconds_by_mode", {}))
+    mine = run.plan.get("motion_mode", "heading") if run.kind == "route" else run.kind
+    est.setdefault(mine, run.plan.get("estimated_robot_seconds"))
     order = [mine] + [m for m in by_mode if m != mine]
     L, B, row, top = 1.75, 0.95, 0.9, 0.75
     fig = Figure(figsize=(11.0, B + row * len(order) + 0.2 + top))
     ax = _box(fig, L, B, 11.0 - L - 0.3, row * len(order) + 0.2)
+    first = next((st for st in run.plan["motion"] if st["primitive"] == "forward"), None)
+    example = (f": F×{first['count']} = {first['count']} forward-creep calls"
+               + (" (one cell)" if run.kind == "route" and first["count"] == run.plan.get("forward_multiplier") else "")
+               if first else "")
     _title(fig, "Motion plan: what the robot does, call by call, over time",
-           "each bar is one primitive repeated: F×9 = 9 forward-creep calls (one cell), L×10 = 10 turn-left calls "
-           "(90°)")
+           f"each bar is one primitive called several times in a row{example}")
     labels = []
     for i, m in enumerate(order):
         y = len(order) - 1 - i
         start, dur = step_times(by_mode[m], gait_seconds)
         _timeline_row(ax, y, by_mode[m], start, dur)
-        total = est.get(m, float(dur.sum()))
+        total = est.get(m) or float(dur.sum())
         who = "this plan" if m == mine else ("the authors' way" if m == "paper" else "alternative")
-        labels.append(f"{m} mode\n({who})\n{total:.1f} s = {total / 60:.1f} min")
+        name = f"{m} mode" if run.kind == "route" else f"{m} run"
+        labels.append(f"{name}\n({who})\n{total:.1f} s = {total / 60:.1f} min")
     ax.set_yticks(range(len(order) - 1, -1, -1), labels)
     ax.set_ylim(-0.55, len(order) - 0.45)
     ax.set_xlim(0, None)

@@ -188,29 +188,51 @@ def _next_steps(run: RunFolder) -> str:
     return f"<h2>Next</h2><ul>{items}</ul>"
 
 
+def _cards(run: RunFolder) -> list[str]:
+    plan = run.plan
+    est = plan.get("estimated_robot_seconds", 0.0)
+    cards = []
+    if run.kind == "route":
+        n_rows, n_cols = run.shape
+        mode = plan.get("motion_mode", "heading")
+        attempts = plan.get("learning", {}).get("attempts", [])
+        used = plan.get("episodes_used")
+        cards += [
+            _card(f"{n_rows} × {n_cols}", "map: rows × columns"),
+            _card(f"{plan.get('route_length', len(plan['actions']))} moves",
+                  f"route (shortest: {plan.get('shortest_length')})"),
+            _card(f"{used:,}" if isinstance(used, int) else "?",
+                  f"episodes used ({len(attempts)} attempt{'s' if len(attempts) != 1 else ''})"),
+            _card(f"{est:.1f} s", f"robot time, {mode} mode ({est / 60:.1f} min)"),
+        ]
+        for m, v in plan.get("estimated_robot_seconds_by_mode", {}).items():
+            if m != mode:
+                cards.append(_card(f"{v:.1f} s", f"the same route in {m} mode"))
+    else:
+        cards += [_card(f"{len(plan['motion'])} steps", f"{run.kind} plan, no map route"),
+                  _card(f"{est:.1f} s", f"robot time ({est / 60:.1f} min)")]
+    if run.firmware_size:
+        s = run.firmware_size
+        cards.append(_card(f"{s['flash_bytes']:,} B",
+                           f"firmware flash ({100 * s['flash_bytes'] / s.get('flash_usable', 32256):.0f} % of the UNO)"))
+    trials = (run.twin or {}).get("trials")
+    if isinstance(trials, dict) and trials.get("success_rate") is not None:
+        cards.append(_card(f"{100 * float(trials['success_rate']):.0f} %", "twin trials reaching the goal"))
+    return cards
+
+
+def _calibration(run: RunFolder) -> str:
+    cal = run.plan.get("calibration") or {}
+    items = "".join(f"<li>{esc(m)}</li>" for m in cal.get("measure", []))
+    return (f"<h2>What to measure</h2><p>A calibration run walks no map: forward ×{esc(cal.get('forward_calls'))}, "
+            f"a stand, turn left ×{esc(cal.get('turn_calls'))}, a stand, turn right ×{esc(cal.get('turn_calls'))}."
+            f"</p><ol>{items}</ol>")
+
+
 def render(run: RunFolder, drawn, others) -> str:
     """drawn: (file, name, png bytes, caption) of the report's figures; others: (title, png bytes)."""
     plan = run.plan
-    n_rows, n_cols = run.shape
-    est = plan.get("estimated_robot_seconds", 0.0)
-    by_mode = plan.get("estimated_robot_seconds_by_mode", {})
-    mode = plan.get("motion_mode", "heading")
-    attempts = plan.get("learning", {}).get("attempts", [])
-    cards = [
-        _card(f"{n_rows} × {n_cols}", "map: rows × columns"),
-        _card(f"{plan.get('route_length', len(plan['actions']))} moves", f"route (shortest: {plan.get('shortest_length')})"),
-        _card(f"{plan.get('episodes_used', '?'):,}" if isinstance(plan.get("episodes_used"), int) else "?",
-              f"episodes used ({len(attempts)} attempt{'s' if len(attempts) != 1 else ''})"),
-        _card(f"{est:.1f} s", f"robot time, {mode} mode ({est / 60:.1f} min)"),
-    ]
-    other = {m: v for m, v in by_mode.items() if m != mode}
-    for m, v in other.items():
-        cards.append(_card(f"{v:.1f} s", f"the same route in {m} mode"))
-    if run.firmware_size:
-        s = run.firmware_size
-        cards.append(_card(f"{s['flash_bytes']:,} B", f"firmware flash ({100 * s['flash_bytes'] / s.get('flash_usable', 32256):.0f} % of the UNO)"))
-    if run.twin and isinstance(run.twin.get("trials"), dict) and run.twin["trials"].get("success_rate") is not None:
-        cards.append(_card(f"{100 * float(run.twin['trials']['success_rate']):.0f} %", "twin trials reaching the goal"))
+    route = run.kind == "route"
     figs = "\n".join(
         f'<figure id="fig-{esc(name)}"><img src="{_data_uri(png)}" alt="{esc(name)} figure" '
         f'width="{_png_size(png)[0]}" height="{_png_size(png)[1]}"><figcaption>{esc(cap)}</figcaption></figure>'
@@ -219,6 +241,19 @@ def render(run: RunFolder, drawn, others) -> str:
         f'<figure><img src="{_data_uri(png)}" alt="{esc(title)}"><figcaption>{esc(title)}</figcaption></figure>'
         for title, png in others)
     fw = _firmware(run)
+    turns = plan.get("turn_calls_per_90") or {}
+    if route:
+        head = f"""<p class="sub">From the floor grid to the robot's plan. Route: <b>{esc(" ".join(plan["actions"]))}</b></p>"""
+        top = f"<h2>The map</h2>\n{_map_html(run)}"
+        middle = f"<h2>Route</h2>\n{_route_table(run)}"
+        plan_intro = (f"<p>{len(plan['motion'])} steps in {esc(plan.get('motion_mode', 'heading'))} mode; forward "
+                      f"multiplier {esc(plan.get('forward_multiplier'))} calls per cell, turn calls per 90°: "
+                      f"{esc(turns.get('left'))} left, {esc(turns.get('right'))} right (from the robot profile).</p>")
+        learning = f"<h2>Learning</h2>\n{_learning(run)}"
+    else:
+        head = f'<p class="sub">A {esc(run.kind)} run: a plan without a map route.</p>'
+        top, middle, learning = _calibration(run), "", ""
+        plan_intro = f"<p>{len(plan['motion'])} steps.</p>"
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -230,22 +265,17 @@ def render(run: RunFolder, drawn, others) -> str:
 </head>
 <body><main>
 <h1>gridwalk run: {esc(run.path.name)}</h1>
-<p class="sub">From the floor grid to the robot's plan. Route: <b>{esc(" ".join(plan["actions"]))}</b></p>
-<div class="cards">{"".join(cards)}</div>
-<h2>The map</h2>
-{_map_html(run)}
+{head}
+<div class="cards">{"".join(_cards(run))}</div>
+{top}
 <h2>Figures</h2>
 {figs}
 {extra}
-<h2>Route</h2>
-{_route_table(run)}
+{middle}
 <h2>Motion plan</h2>
-<p>{len(plan["motion"])} steps in {esc(mode)} mode; forward multiplier {esc(plan.get("forward_multiplier"))} calls per
-cell, turn calls per 90°: {esc((plan.get("turn_calls_per_90") or {}).get("left"))} left,
-{esc((plan.get("turn_calls_per_90") or {}).get("right"))} right (from the robot profile).</p>
+{plan_intro}
 {_plan_table(run)}
-<h2>Learning</h2>
-{_learning(run)}
+{learning}
 {f"<h2>Firmware</h2>{fw}" if fw else ""}
 <h2>Config</h2>
 {_config_table(run)}
