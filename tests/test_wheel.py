@@ -57,7 +57,7 @@ def test_every_command_works_from_an_installed_wheel(installed):
     env_dir, work, env = installed
     gw = env_dir / "bin" / "gridwalk"
     out = _run([gw, "run", "--map", "4x4", "--out", "r"], work, env)
-    assert "route (6 moves" in out
+    assert "6 moves (shortest 6): Down Down Right Down Right Right" in out
     _run([gw, "robot", "export", "--out", "e"], work, env)
     assert (work / "e" / "gw_profile.h").is_file() and (work / "e" / "golden" / "ik.json").is_file()
     _run([gw, "firmware", "build", "r"], work, env)

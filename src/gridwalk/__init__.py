@@ -14,8 +14,10 @@ __all__ = ["Run", "run"]
 
 
 def __getattr__(name: str):
+    # A re-export on first use: it runs only after this package has loaded, so gridwalk.api (which imports
+    # stages that import __version__ from here) forms no import cycle with it.
     if name in __all__:
-        from gridwalk import api
+        import importlib
 
-        return getattr(api, name)
+        return getattr(importlib.import_module("gridwalk.api"), name)
     raise AttributeError(f"module 'gridwalk' has no attribute {name!r}")

@@ -90,7 +90,7 @@ class Run:
 
     def header(self) -> str:
         """dataArray.h, the C header the firmware compiles."""
-        from gridwalk.export.header import render_header
+        from gridwalk.export.data_array import render_header
 
         cells = [list(c) for c in self.route.cells]
         return render_header(self.route.actions, cells, self.coords, self.result.steps, map_rows=self.grid.rows)

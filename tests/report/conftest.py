@@ -34,8 +34,11 @@ def add_firmware_outputs(run: Path) -> None:
     plan = json.loads((run / "plan.json").read_text())
     fw = run / "firmware"
     (fw / "sim").mkdir(parents=True)
-    (fw / "size.json").write_text(json.dumps({"flash_bytes": 13622, "sram_static_bytes": 382, "flash_usable": 32256,
-                                              "sram": 2048, "start_delay_ms": 3000}))
+    from gridwalk.firmware import toolchain
+
+    (fw / "size.json").write_text(json.dumps({"flash_bytes": 13622, "sram_static_bytes": 382, "start_delay_ms": 3000,
+                                              "flash_usable": int(toolchain("FLASH_USABLE")),
+                                              "sram": int(toolchain("SRAM"))}))
     t, lines = 103.78, [{"t_ms": 2.706, "text": "ready"}]
     n = len(plan["motion"])
     for i, st in enumerate(plan["motion"], 1):

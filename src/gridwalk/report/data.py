@@ -101,6 +101,11 @@ def load(run_dir: str | Path) -> RunFolder:
             run.q = q
     fw = d / "firmware"
     run.firmware_size = _json(fw / "size.json", f"{fw / 'size.json'}")
+    if run.firmware_size is not None:
+        for key in ("flash_bytes", "sram_static_bytes", "flash_usable", "sram"):
+            v = run.firmware_size.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if key in ("flash_usable", "sram") else 0):
+                raise UserError(f"{fw / 'size.json'}: {key} is not a byte count ({v!r})")
     run.sim_summary = _json(fw / "sim" / "summary.json", f"{fw / 'sim' / 'summary.json'}")
     check = _json(fw / "sim" / "check.json", f"{fw / 'sim' / 'check.json'}")
     run.sim_check = check.get("check") if check else None

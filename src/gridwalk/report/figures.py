@@ -422,7 +422,7 @@ def firmware(run: RunFolder):
     if size:
         ax = _box(fig, x, B, 2.4 if sim else W - x - 2.5, H)
         used = [size["flash_bytes"], size["sram_static_bytes"]]
-        cap = [size.get("flash_usable", 32256), size.get("sram", 2048)]
+        cap = [size["flash_usable"], size["sram"]]
         pct = [100.0 * u / c for u, c in zip(used, cap)]
         ax.barh([1, 0], [100, 100], color="#e6e6e6", height=0.55)
         ax.barh([1, 0], pct, color=[BLUE, GREEN], height=0.55)

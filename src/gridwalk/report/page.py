@@ -158,10 +158,10 @@ def _firmware(run: RunFolder) -> str:
     parts = []
     s = run.firmware_size
     if s:
-        parts.append(f"<p>Flash {s['flash_bytes']:,} B of {s.get('flash_usable', 32256):,} "
-                     f"({100 * s['flash_bytes'] / s.get('flash_usable', 32256):.1f} %), static SRAM "
-                     f"{s['sram_static_bytes']:,} B of {s.get('sram', 2048):,} "
-                     f"({100 * s['sram_static_bytes'] / s.get('sram', 2048):.1f} %).</p>")
+        parts.append(f"<p>Flash {s['flash_bytes']:,} B of {s['flash_usable']:,} "
+                     f"({100 * s['flash_bytes'] / s['flash_usable']:.1f} %), static SRAM "
+                     f"{s['sram_static_bytes']:,} B of {s['sram']:,} "
+                     f"({100 * s['sram_static_bytes'] / s['sram']:.1f} %).</p>")
     sim = run.sim_summary
     if sim:
         lines = "\n".join(f"{float(ln.get('t_ms', 0)) / 1000:9.3f} s  {ln.get('text', '')}" for ln in sim.get("lines", []))
@@ -214,7 +214,7 @@ def _cards(run: RunFolder) -> list[str]:
     if run.firmware_size:
         s = run.firmware_size
         cards.append(_card(f"{s['flash_bytes']:,} B",
-                           f"firmware flash ({100 * s['flash_bytes'] / s.get('flash_usable', 32256):.0f} % of the UNO)"))
+                           f"firmware flash ({100 * s['flash_bytes'] / s['flash_usable']:.0f} % of the UNO)"))
     trials = (run.twin or {}).get("trials")
     if isinstance(trials, dict) and trials.get("success_rate") is not None:
         cards.append(_card(f"{100 * float(trials['success_rate']):.0f} %", "twin trials reaching the goal"))
