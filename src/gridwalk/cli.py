@@ -21,51 +21,31 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{self.prog}: {message}")
 
 
-# (flag, RunConfig field, help). Values stay strings here; config.validate checks them all alike.
-RUN_FLAGS = (
-    ("--map", "map", "map file, or a built-in map: 4x4, 8x8"),
-    ("--out", "out", "output folder (default runs/<map name>)"),
-    ("--seed", "seed", "random seed (default 0)"),
-    ("--episodes", "episodes", "episodes, or auto: 500 and more until the route is shortest (default auto)"),
-    ("--max-episodes", "max_episodes", "cap of --episodes auto (default 128000)"),
-    ("--alpha", "alpha", "learning rate (default 0.1)"),
-    ("--gamma", "gamma", "discount (default 0.99)"),
-    ("--max-steps", "max_steps", "environment steps per episode, or auto: 1000 or one whole try (default auto)"),
-    ("--eps-min", "eps_min", "epsilon floor (default 0.01)"),
-    ("--eps-max", "eps_max", "epsilon at episode 0 (default 1.0)"),
-    ("--eps-decay", "eps_decay", "epsilon decay rate per episode (default 0.01)"),
-    ("--ties", "ties", "greedy ties while training: first (lowest index) or random (default first)"),
-    ("--init", "init", "initial Q: zero (the paper), optimistic or heuristic (default zero)"),
-    ("--episode", "episode", "block (1000 steps with restarts, the authors') or try (default block)"),
-    ("--time-limit", "time_limit", "steps of one try inside a block, or auto (default auto)"),
-    ("--slippery", "slippery", "slippery moves as Gymnasium's is_slippery: true/false (default false)"),
-    ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
-    ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
-    ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
-    ("--counts", "counts", "calls per cell and turn: fixed, diffused (error diffusion) or auto (default: "
-                           "diffused for a calibrated profile in heading mode, else fixed)"),
-    ("--cell-cm", "cell_cm", "the floor's cell size in cm (default: the profile's)"),
-    ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
-)
-
-
 def _add_run_flags(p: argparse.ArgumentParser, skip=()):
-    for flag, dest, help_ in RUN_FLAGS:
+    """One flag per RunConfig setting (gridwalk.config): --name-with-dashes, its help from the declaration.
+    Values stay text here; config.validate checks flags and TOML values alike."""
+    from gridwalk.config import SETTINGS
+
+    for f in SETTINGS:
+        flag = "--" + f.name.replace("_", "-")
         if flag not in skip:
-            p.add_argument(flag, dest=dest, default=None, metavar=dest.upper(), help=help_)
+            p.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=f.metadata["help"])
 
 
 def _overrides(args) -> dict:
-    return {dest: getattr(args, dest, None) for _, dest, _ in RUN_FLAGS}
+    from gridwalk.config import FIELD_NAMES
+
+    return {name: getattr(args, name, None) for name in FIELD_NAMES}
 
 
 def _say(msg: str) -> None:
     print(msg, flush=True)
 
 
-def _console():
-    """A rich console on stderr when a person is watching, else None (pipes and CI stay plain)."""
-    if not sys.stderr.isatty():
+def _console(quiet: bool = False):
+    """A rich console on stderr when a person is watching (stdout and stderr terminals), else None: pipes, CI
+    and --quiet stay plain."""
+    if quiet or not (sys.stdout.isatty() and sys.stderr.isatty()):
         return None
     from rich.console import Console
 
@@ -80,36 +60,80 @@ def _attempt_printer(console):
     return show
 
 
+def _short(items: list[str], head: int = 10, tail: int = 2) -> str:
+    return " ".join(items if len(items) <= head + tail + 1 else [*items[:head], "...", *items[-tail:]])
+
+
+def summary_table(plan: dict, out: str, mode: str, files: list[str], seconds: float) -> str:
+    """The end of `gridwalk run`: what the robot will do and where everything went, one row per topic."""
+    est = plan["estimated_robot_seconds_by_mode"]
+    attempts = plan["learning"]["attempts"]
+    other = ", ".join(f"{m} mode {v:.1f} s ({v / 60:.1f} min)" for m, v in est.items() if m != mode)
+    rows = [
+        ("route", f"{plan['route_length']} moves (shortest {plan['shortest_length']}): "
+                  + _short(plan["actions"])),
+        ("cells", f"{len(plan['cells'])}, Table I (x,y): " + _short([f"({x},{y})" for x, y in plan["coords"]])),
+        ("learned", f"{plan['episodes_used']} episodes"
+                    + (f" (attempt {len(attempts)} of --episodes auto)" if len(attempts) > 1 else "")),
+        ("motion", f"{len(plan['motion'])} steps, {sum(plan['motion_calls'].values())} gait calls"),
+        ("robot time", f"{mode} mode {est[mode]:.1f} s ({est[mode] / 60:.1f} min) <- this plan"
+                       + (f"; {other}" if other else "")),
+        ("files", f"{out.rstrip('/')}/ " + " ".join(files)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines) + f"\n{'':<{width}}  written in {seconds:.2f} s"
+
+
+RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training.csv", "config.toml", "map.txt",
+             "robot.toml"]
+
+
 def cmd_run(args) -> int:
-    from gridwalk import pipeline
     from gridwalk.config import resolve
-    from gridwalk.runs import check_out_dir
+    from gridwalk.grid import read_map
+    from gridwalk.runs import check_out_dir, safe_name
 
-    from gridwalk.runs import safe_name
-
+    t0 = time.perf_counter()
     cfg = resolve(args.config, _overrides(args))
     out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
     inputs = (cfg.map, cfg.profile, args.config)
     check_out_dir(out, force=args.force, inputs=inputs)
-    t0 = time.perf_counter()
-    console = _console()
-    if console is None:
-        res = pipeline.compute(cfg)
-    else:
-        with console.status("learning ..."):
-            res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
-    plan = pipeline.write(res, out, force=args.force, inputs=inputs)
-    est = plan["estimated_robot_seconds_by_mode"]
-    _say(f"route ({plan['route_length']} moves, shortest {plan['shortest_length']}): {' '.join(plan['actions'])}")
-    _say(f"coords: {' '.join(f'({x},{y})' for x, y in plan['coords'])}")
-    _say(f"learned in {plan['episodes_used']} episodes; motion plan: {len(plan['motion'])} steps, "
-         f"{sum(plan['motion_calls'].values())} gait calls")
-    _say("estimated robot time: " + ", ".join(
-        f"{m} mode {v:.1f} s ({v / 60:.1f} min){' <- this plan' if m == cfg.motion else ''}"
-        for m, v in est.items()))
-    _say(f"wrote {out}/ (plan.json, dataArray.h, q_table.npy, q_table.csv, training.csv, config.toml) "
-         f"in {time.perf_counter() - t0:.2f} s")
+    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
+    painter = None
+    if not args.no_report:
+        from gridwalk.report import available
+        from gridwalk.report.build import NOT_AVAILABLE
+        from gridwalk.report.painter import Painter
+
+        if available():
+            painter = Painter.start()  # imports matplotlib on the other core while this one learns
+        else:
+            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    try:
+        from gridwalk import pipeline
+
+        console = _console(args.quiet)
+        if console is None:
+            res = pipeline.compute(cfg, rows=rows)
+        else:
+            with console.status("learning ..."):
+                res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
+        plan = pipeline.write(res, out, force=args.force, inputs=inputs)
+        files = list(RUN_FILES)
+        if painter is not None:
+            drawn = painter.draw(out)
+            files.append(f"report/ ({', '.join(drawn.pictures)}, report.html)")
+    finally:
+        if painter is not None:
+            painter.close()
+    if not args.quiet:
+        _say(summary_table(plan, out, cfg.motion, files, time.perf_counter() - t0))
     return 0
+
+
+SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
+                   "seconds", "error")
 
 
 BATCH_RESERVED = ("summary.csv", "manifest.json")
@@ -133,10 +157,6 @@ def batch_names(maps) -> list[str]:
     return names
 
 
-SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
-                   "seconds", "error")
-
-
 def cmd_batch(args) -> int:
     import csv
     import io
@@ -151,7 +171,7 @@ def cmd_batch(args) -> int:
     inputs = (*args.maps, base.profile, args.config)
     check_out_dir(str(out), force=args.force, inputs=inputs)
     rows: list = []
-    console = _console()
+    console = _console(args.quiet)
     progress = None
     if console is not None:
         from rich.progress import Progress
@@ -162,21 +182,22 @@ def cmd_batch(args) -> int:
     try:
         # The batch folder is one atomic folder: its run folders and summary.csv appear together.
         with atomic_dir(out, kind="batch", force=args.force, inputs=inputs) as tmp:
-            failed = _batch_maps(args.maps, base, tmp, rows, progress)
+            failed = _batch_maps(args.maps, base, tmp, rows, progress, args.report)
             buf = io.StringIO()
             csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
             (tmp / "summary.csv").write_text(buf.getvalue(), encoding="utf-8")
     finally:
         if progress is not None:
             progress.stop()
-    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+    if not args.quiet:
+        _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
     if failed:
         print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
 
 
-def _batch_maps(maps, base, tmp: Path, rows: list, progress) -> int:
+def _batch_maps(maps, base, tmp: Path, rows: list, progress, report: bool) -> int:
     import dataclasses
 
     from gridwalk import pipeline
@@ -190,6 +211,10 @@ def _batch_maps(maps, base, tmp: Path, rows: list, progress) -> int:
         try:
             res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
             plan = pipeline.write(res, str(tmp / name))
+            if report:
+                from gridwalk.report import write as write_report
+
+                write_report(tmp / name)
             rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
                          plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
         except UserError as e:
@@ -214,10 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"gridwalk {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, ...)")
+    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, report/ ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
     run.add_argument("--force", action="store_true", help=FORCE_HELP)
+    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
@@ -225,15 +252,19 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
     _add_run_flags(batch, skip=("--map",))
     batch.add_argument("--force", action="store_true", help=FORCE_HELP)
+    batch.add_argument("--report", action="store_true", help="also draw OUT/<map>/report/ for every solved map")
+    batch.add_argument("--quiet", action="store_true", help="print nothing but errors")
     batch.set_defaults(func=cmd_batch)
 
     from gridwalk import firmware
     from gridwalk.calibrate import cli as calibrate_cli
+    from gridwalk.report import cli as report_cli
     from gridwalk.robot import cli as robot_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
     calibrate_cli.register(sub)
+    report_cli.register(sub)
     return p
 
 
@@ -280,7 +311,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot or firmware (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
         code = int(args.func(args) or 0)
         sys.stdout.flush()
         return code
