@@ -74,8 +74,8 @@ def test_out_holding_the_users_files_is_refused(work, capsys):
     (x / "map.txt").write_text(PAPER_TEXT)
     (x / "notes.txt").write_text("keep\n")
     before = tree(work)
-    refused(capsys, ["run", "--map", "x/map.txt", "--out", "x"], match="gridwalk did not write it")
-    refused(capsys, ["run", "--map", "x/map.txt", "--out", "x", "--force"], match="holds the input x/map.txt")
+    refused(capsys, ["run", "--no-report", "--map", "x/map.txt", "--out", "x"], match="gridwalk did not write it")
+    refused(capsys, ["run", "--no-report", "--map", "x/map.txt", "--out", "x", "--force"], match="holds the input x/map.txt")
     assert tree(work) == before
 
 
@@ -86,9 +86,9 @@ def test_config_out_dot_and_repository_root(work, capsys):
     (work / "proj" / ".git").mkdir()
     (work / "proj" / ".git" / "HEAD").write_text("ref: refs/heads/main\n")
     before = tree(work)
-    refused(capsys, ["run", str(cfg)], match="not replaced")
-    refused(capsys, ["run", str(cfg), "--force"], match=".git")
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "proj", "--force"], match=".git")
+    refused(capsys, ["run", "--no-report", str(cfg)], match="not replaced")
+    refused(capsys, ["run", "--no-report", str(cfg), "--force"], match=".git")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "proj", "--force"], match=".git")
     assert tree(work) == before
 
 
@@ -97,7 +97,7 @@ def test_out_dot_root_and_home_leave_nothing_behind(work, capsys):
     parent_before = temps(work.parent)
     for out in (".", "/", str(Path.home())):
         for force in ([], ["--force"]):
-            refused(capsys, ["run", "--map", "paper.txt", "--out", out, *force])
+            refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", out, *force])
     assert temps(Path("/")) == root_before and temps(work.parent) == parent_before
     assert sorted(os.listdir(work)) == ["paper.txt"]
 
@@ -107,7 +107,7 @@ def test_default_out_of_a_dot_named_map_is_a_run_folder(work, capsys):
     (work / "runs" / "keep.txt").write_text("mine")
     for name in ("..txt", "...txt", ".hidden.txt"):
         (work / name).write_text(PAPER_TEXT)
-        assert main(["run", "--map", name]) == 0
+        assert main(["run", "--no-report", "--map", name]) == 0
     assert (work / "runs" / "keep.txt").read_text() == "mine"
     assert sorted(os.listdir(work / "runs")) == ["hidden", "keep.txt", "map"]
 
@@ -131,48 +131,48 @@ def test_batch_map_names_cannot_escape_or_collide(work, capsys):
 
 
 def test_user_file_inside_a_run_folder_is_kept(work, capsys):
-    assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
     (work / "r" / "notes.md").write_text("measured 44 cm")
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "r"], match="notes.md")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "r"], match="notes.md")
     assert (work / "r" / "notes.md").read_text() == "measured 44 cm"
     (work / "r" / "notes.md").unlink()
     with open(work / "r" / "config.toml", "a") as f:
         f.write("# my edit\n")
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "r"], match="config.toml, changed since")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "r"], match="config.toml, changed since")
     os.symlink(work / "paper.txt", work / "r" / "link")
     (work / "r" / "config.toml").unlink()
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "r"], match="symbolic link")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "r"], match="symbolic link")
     (work / "r" / "link").unlink()
     os.mkfifo(work / "r" / "pipe")
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "r"], match="not a regular file")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "r"], match="not a regular file")
     (work / "r" / "pipe").unlink()
-    assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0  # a deleted file of gridwalk's is no loss
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0  # a deleted file of gridwalk's is no loss
 
 
 def test_empty_folder_is_replaced(work):
     (work / "r").mkdir()
-    assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
     assert runs.foreign_content(work / "r") is None
 
 
 def test_long_names_dangling_and_other_links(work, capsys):
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "a" * 241], match="at most 200")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "a" * 241], match="at most 200")
     os.symlink("nowhere", work / "dangling")
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "dangling"], match="symbolic link")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "dangling"], match="symbolic link")
     assert os.readlink(work / "dangling") == "nowhere"
-    assert main(["run", "--map", "paper.txt", "--out", "real"]) == 0
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "real"]) == 0
     os.symlink("real", work / "alias")
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "alias"], match="symbolic link")
-    refused(capsys, ["run", "--map", "dangling"], match="symbolic link to nothing")
-    assert main(["run", "--map", "paper.txt", "--out", "b" * 200]) == 0
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "alias"], match="symbolic link")
+    refused(capsys, ["run", "--no-report", "--map", "dangling"], match="symbolic link to nothing")
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "b" * 200]) == 0
 
 
 def test_subfolder_parts_are_recorded_and_checked(work):
-    assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
     r = work / "r"
     with runs.atomic_dir(r / "twin", kind="twin") as t:
         (t / "twin.json").write_text("{}")
-    assert runs.read_manifest(r)["parts"] == ["twin"]
+    assert "twin" in runs.read_manifest(r)["parts"]
     assert runs.foreign_content(r) is None
     with runs.atomic_dir(r / "twin", kind="twin") as t:  # a part replaces itself
         (t / "twin.json").write_text('{"again": 1}')
@@ -210,7 +210,7 @@ def test_stale_temp_folders_are_cleaned_by_the_next_run(work):
     (live / "manifest.json").write_text(json.dumps({"tool": "gridwalk", "complete": False}))
     fd = runs._lock(live)
     try:
-        assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0
+        assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
     finally:
         os.close(fd)
     assert not stale.exists() and not old.exists()
@@ -222,7 +222,7 @@ def _run_and_stop(work, sig, patch: str):
     driver = f"""
 import sys, time
 {patch}
-sys.argv = ["gridwalk", "run", "--map", "paper.txt", "--out", "r"]
+sys.argv = ["gridwalk", "run", "--no-report", "--map", "paper.txt", "--out", "r"]
 from gridwalk.cli import main
 raise SystemExit(main())
 """
@@ -246,7 +246,7 @@ def slow_write(*a, **k):
     time.sleep(30)
 Path.write_bytes = slow_write
 """
-    assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
     before = tree(work)
     code, err = _run_and_stop(work, sig, patch)
     assert code == 128 + sig and err.startswith("error: stopped by") and err.count("\n") == 1, err
@@ -254,7 +254,7 @@ Path.write_bytes = slow_write
 
 
 def test_full_disk_is_a_clean_error(work, capsys, monkeypatch):
-    assert main(["run", "--map", "paper.txt", "--out", "r"]) == 0
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
     before = tree(work)
     real = Path.write_bytes
 
@@ -262,7 +262,7 @@ def test_full_disk_is_a_clean_error(work, capsys, monkeypatch):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(Path, "write_bytes", full)
-    refused(capsys, ["run", "--map", "paper.txt", "--out", "r"], match="no space left")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "r"], match="no space left")
     monkeypatch.setattr(Path, "write_bytes", real)
     assert tree(work) == before and temps(work) == []
 
@@ -275,11 +275,11 @@ def test_full_disk_on_a_real_small_file_system(tmp_path, monkeypatch, capsys):
         pytest.skip("cannot mount a tmpfs here (not root, or no CAP_SYS_ADMIN)")
     try:
         monkeypatch.chdir(mnt)
-        assert main(["run", "--map", "4x4", "--out", "ok"]) == 0  # fits: about 60 kB
+        assert main(["run", "--no-report", "--map", "4x4", "--out", "ok"]) == 0  # fits: about 60 kB
         big = "\n".join(["S" + "F" * 127] + ["F" * 128] * 126 + ["F" * 127 + "G"]) + "\n"
         (tmp_path / "big.txt").write_text(big)
         before = tree(mnt)
-        refused(capsys, ["run", "--map", str(tmp_path / "big.txt"), "--out", "ok"], match="no space left")
+        refused(capsys, ["run", "--no-report", "--map", str(tmp_path / "big.txt"), "--out", "ok"], match="no space left")
         assert tree(mnt) == before and temps(mnt) == []
     finally:
         monkeypatch.chdir(tmp_path)
@@ -310,7 +310,7 @@ def test_concurrent_runs_to_one_out(work):
 
 
 def test_concurrent_processes_to_one_out(work):
-    procs = [subprocess.Popen([sys.executable, "-m", "gridwalk", "run", "--map", "paper.txt", "--out", "r"],
+    procs = [subprocess.Popen([sys.executable, "-m", "gridwalk", "run", "--no-report", "--map", "paper.txt", "--out", "r"],
                               cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
              for _ in range(3)]
     results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
@@ -326,10 +326,10 @@ def test_fifo_device_and_huge_inputs_are_refused(work, capsys):
     (work / "huge.txt").write_bytes(b"")
     os.truncate(work / "huge.txt", 25 << 20)
     t0 = time.monotonic()
-    for argv in (["run", "--map", "fifo", "--out", "o"], ["run", "fifo", "--out", "o"],
-                 ["run", "--map", "paper.txt", "--profile", "fifo", "--out", "o"],
-                 ["run", "--map", "paper.txt", "--profile", "/dev/zero", "--out", "o"],
-                 ["run", "--map", "/dev/zero", "--out", "o"], ["run", "--map", "huge.txt", "--out", "o"],
+    for argv in (["run", "--no-report", "--map", "fifo", "--out", "o"], ["run", "--no-report", "fifo", "--out", "o"],
+                 ["run", "--no-report", "--map", "paper.txt", "--profile", "fifo", "--out", "o"],
+                 ["run", "--no-report", "--map", "paper.txt", "--profile", "/dev/zero", "--out", "o"],
+                 ["run", "--no-report", "--map", "/dev/zero", "--out", "o"], ["run", "--no-report", "--map", "huge.txt", "--out", "o"],
                  ["robot", "show", "/dev/zero"], ["robot", "show", "fifo"]):
         err = refused(capsys, argv)
         assert "a FIFO" in err or "a character device" in err or "more than the 24.0 MiB" in err, err
@@ -372,14 +372,14 @@ def test_write_to_a_full_stdout(work):
 # One exit-code contract
 
 def test_config_values_that_used_to_crash(work, capsys):
-    refused(capsys, ["run", "--map", "paper.txt", "--eps-min", "0.5", "--eps-max", "0.2"], match="eps_min")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--eps-min", "0.5", "--eps-max", "0.2"], match="eps_min")
     for key in ("seed", "alpha", "episodes"):
         (work / "c.toml").write_text(f'map = "paper.txt"\n{key} = {"9" * 400}\n')
-        refused(capsys, ["run", "c.toml", "--out", "o"], match=key)
+        refused(capsys, ["run", "--no-report", "c.toml", "--out", "o"], match=key)
     (work / "p.toml").write_text((ROOT / "robots" / "paper_quadruped.toml").read_text()
                                  .replace("value = 150,", "value = " + "1" * 400 + ","))
     assert "1" * 400 in (work / "p.toml").read_text()
-    refused(capsys, ["run", "--map", "paper.txt", "--profile", "p.toml", "--out", "o"], match="too large")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--profile", "p.toml", "--out", "o"], match="too large")
     assert not (work / "o").exists()
 
 

@@ -15,7 +15,6 @@ firmware/toolchain.mk, which the Makefiles include too.
 from __future__ import annotations
 
 import atexit
-import csv
 import glob
 import json
 import os

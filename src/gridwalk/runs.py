@@ -105,7 +105,8 @@ def _protected(out: Path, label: str) -> None:
                         "e.g. --out runs/NAME")
 
 
-def check_out_dir(out: str | Path, *, force: bool = False, inputs=(), label: str | None = None) -> Path:
+def check_out_dir(out: str | Path, *, force: bool = False, inputs=(), label: str | None = None,
+                  _locked: bool = False) -> Path:
     """Refuse, before any work is done, an output path that cannot become (or replace) a gridwalk folder.
     Returns the path. `inputs`: the command's input files (never inside a folder replaced by --force)."""
     p = Path(out)
@@ -123,7 +124,13 @@ def check_out_dir(out: str | Path, *, force: bool = False, inputs=(), label: str
         if not p.is_dir():
             raise UserError(f"{label}: exists and is not a folder")
         _protected(p, label)
-        check_replaceable(p, force=force, inputs=inputs, label=label)
+        # Read under the parent's lock: another run may be switching this very folder.
+        fd = None if _locked else _lock_parent(Path(os.path.abspath(p)).parent)
+        try:
+            check_replaceable(p, force=force, inputs=inputs, label=label)
+        finally:
+            if fd is not None:
+                os.close(fd)
     else:
         parent = Path(os.path.abspath(p)).parent
         probe = parent
@@ -325,6 +332,13 @@ def clean_stale(parent: Path) -> list[Path]:
     return removed
 
 
+def _lock_parent(parent: Path) -> int | None:
+    """The lock of a parent folder for checking and switching its gridwalk folders; None when the parent is one
+    of this process's own temporary folders (a batch's run folders: private, and already locked by us)."""
+    st = os.stat(parent)
+    return None if (st.st_dev, st.st_ino) in _HELD else _lock(parent)
+
+
 def _temp_sibling(out: Path, kind: str) -> tuple[Path, int]:
     """A new locked, empty folder `.NAME.<kind>-<hex>` beside `out`."""
     for _ in range(100):
@@ -371,10 +385,7 @@ def atomic_dir(out: str | Path, *, kind: str = "run", force: bool = False, input
         yield tmp
         _write_json_atomic(tmp / MANIFEST, build_manifest(tmp, kind))
         os.chmod(tmp, 0o755)
-        pst = os.stat(out.parent)
-        # One switch at a time in a parent (concurrent runs to one out); a parent that is our own temporary
-        # folder (a batch's run folders) is private and already locked by us.
-        parent_fd = None if (pst.st_dev, pst.st_ino) in _HELD else _lock(out.parent)
+        parent_fd = _lock_parent(out.parent)  # one switch at a time in a parent (concurrent runs to one out)
         try:
             _switch(tmp, out, force, inputs, label)
             _register_part(out.parent, out.name)
@@ -399,7 +410,7 @@ def _switch(tmp: Path, out: Path, force: bool, inputs, label: str) -> None:
             raise
         return
     # Checked again under the lock: the folder may have changed while we worked.
-    check_out_dir(out, force=force, inputs=inputs, label=label)
+    check_out_dir(out, force=force, inputs=inputs, label=label, _locked=True)
     holder, holder_fd = _temp_sibling(out, "old")
     try:
         try:

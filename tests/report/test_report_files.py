@@ -78,7 +78,7 @@ def parse(path: Path) -> Page:
 
 def test_a_run_draws_every_figure_and_the_page(paper_run):
     report = paper_run / "report"
-    assert sorted(p.name for p in report.iterdir()) == sorted([*PAPER_FIGURES, "report.html"])
+    assert sorted(p.name for p in report.iterdir()) == sorted([*PAPER_FIGURES, "manifest.json", "report.html"])
     for name, size in PAPER_FIGURES.items():
         data = (report / name).read_bytes()
         assert Image.open(BytesIO(data)).size == size, name
@@ -210,6 +210,6 @@ def test_a_calibration_run_has_a_report_without_a_map(tmp_path):
     out = tmp_path / "cal"
     assert main(["calibrate", "plan", "--out", str(out)]) == 0
     assert main(["report", str(out), "--quiet"]) == 0
-    assert sorted(p.name for p in (out / "report").iterdir()) == ["plan.png", "report.html"]
+    assert sorted(p.name for p in (out / "report").iterdir()) == ["manifest.json", "plan.png", "report.html"]
     text = (out / "report" / "report.html").read_text()
     assert "What to measure" in text and "calibrate fit" in text
