@@ -120,3 +120,37 @@ def test_cell_cm_overrides_the_profiles_cell(work):
     assert main(["run", "--map", str(PAPER_MAP), "--out", "b", "--cell-cm", "60", "--profile", "cal.toml"]) == 0
     assert json.loads((work / "b" / "plan.json").read_text())["forward_multiplier"] == 12  # 600 / 50.6 = 11.86
     assert main(["run", "--map", str(PAPER_MAP), "--out", "c", "--cell-cm", "0"]) == 2
+
+
+def test_neutral_writes_a_hold_plan(work, capsys):
+    assert main(["calibrate", "neutral", "--out", "neu", "--no-build"]) == 0
+    plan = json.loads((work / "neu" / "plan.json").read_text())
+    assert plan["kind"] == "calibration" and plan["calibration"]["purpose"] == "neutral"
+    assert [(s["primitive"], s["count"]) for s in plan["motion"]] == [("stand", 1)]
+    assert "#define GW_PLAN_KIND_CALIBRATION 1" in (work / "neu" / "dataArray.h").read_text()
+    assert "Mount each horn" in capsys.readouterr().out
+    assert main(["calibrate", "neutral"]) == 2  # --out is required
+
+
+def test_neutral_firmware_holds_every_servo_at_neutral_plus_trim(work):
+    if not shutil.which("avr-gcc") or not Path("/usr/include/simavr/sim_avr.h").is_file():
+        pytest.skip("avr-gcc / simavr not installed")
+    from gridwalk import firmware
+    from gridwalk.robot import DEFAULT_PROFILE
+    from gridwalk.robot.kinematics import servo_deg_to_counts
+
+    prof = load_profile(DEFAULT_PROFILE)
+    trims = [0.0] * 12
+    trims[4], trims[9] = 3.5, -2.0  # a trimmed robot holds its trimmed neutral
+    import tomllib
+
+    from gridwalk.robot.profile import profile_toml, set_value
+
+    doc = set_value(tomllib.loads(Path(DEFAULT_PROFILE).read_text()), "servos.trim_deg", trims)
+    (work / "trimmed.toml").write_text(profile_toml(doc))
+    assert main(["calibrate", "neutral", "--out", "neu", "--profile", "trimmed.toml"]) == 0
+    firmware.sim("neu", quiet=True)
+    times, poses = firmware.read_trace(work / "neu" / "firmware" / "sim" / "trace.csv")
+    want = servo_deg_to_counts(prof, [90.0 + t for t in trims])
+    ch = list(prof.servos.channel)
+    assert len(poses) > 2 and all([p[c] for c in ch] == list(want) for p in poses)

@@ -1,4 +1,4 @@
-"""`gridwalk calibrate plan|fit|trials`: one measured run on the real floor -> a calibrated robot profile."""
+"""`gridwalk calibrate neutral|plan|fit|trials`: one measured run on the real floor -> a calibrated robot profile."""
 
 from __future__ import annotations
 
@@ -34,6 +34,25 @@ def _cmd_plan(args) -> int:
         print(f"  {i}. {line}")
     print(f"wrote {args.out}/ (plan.json, dataArray.h, robot.toml, config.toml); next: "
           f"gridwalk firmware build {args.out} && gridwalk firmware flash {args.out} --port PORT")
+    return 0
+
+
+def _cmd_neutral(args) -> int:
+    from gridwalk import firmware
+    from gridwalk.calibrate.runplan import neutral_plan, write_calibration_run
+    from gridwalk.robot import load_profile
+    from gridwalk.runs import check_out_dir
+
+    check_out_dir(args.out)
+    prof_path = _profile_path(args.profile)
+    plan = neutral_plan(load_profile(prof_path))
+    write_calibration_run(args.out, prof_path, plan)
+    print(f"wrote {args.out}/ (plan.json, dataArray.h, robot.toml, config.toml): stand in neutral and hold it")
+    if not args.no_build:
+        firmware.build(args.out, start_delay_ms=0)
+    for i, line in enumerate(plan["calibration"]["measure"], 1):
+        print(f"  {i}. {line}")
+    print(f"flash it: gridwalk firmware flash {args.out} --port PORT")
     return 0
 
 
@@ -114,6 +133,13 @@ def register(subparsers) -> None:
     cal = subparsers.add_parser("calibrate", help="calibration: a measured run -> forward multiplier, turn calls")
     sub = cal.add_subparsers(dest="calibrate_command", metavar="SUBCOMMAND")
 
+    n = sub.add_parser("neutral", help="build firmware that stands in neutral and holds it (mounting horns, trims)")
+    n.add_argument("--out", required=True, metavar="RUN_DIR", help="the run folder to write (firmware/ inside)")
+    n.add_argument("--profile", default=None, help="robot profile TOML (default: the paper's quadruped)")
+    n.add_argument("--no-build", action="store_true", help="write the run folder only (build it later with "
+                   "gridwalk firmware build RUN_DIR)")
+    n.set_defaults(func=_cmd_neutral)
+
     p = sub.add_parser("plan", help="write a calibration run folder: forward xN, stand, left xK, stand, right xK")
     p.add_argument("--out", required=True, metavar="RUN_DIR", help="the run folder to write")
     p.add_argument("--forward", type=int, default=10, help="forward-creep calls (default 10)")
@@ -150,6 +176,6 @@ def register(subparsers) -> None:
     t.set_defaults(func=_cmd_trials)
 
     def _no_sub(args) -> int:
-        raise UserError("calibrate: choose a command: plan, fit or trials (see gridwalk calibrate --help)")
+        raise UserError("calibrate: choose a command: neutral, plan, fit or trials (see gridwalk calibrate --help)")
 
     cal.set_defaults(func=_no_sub)

@@ -1,4 +1,7 @@
-"""The calibration run: a run folder whose plan has no map route.
+"""The calibration runs: run folders whose plan has no map route.
+
+`neutral_plan`: stand in neutral and hold it (every servo at its neutral degrees + trim), for mounting the
+horns and setting trims. `calibration_plan`:
 
 forward x N, stand, turn left x K, stand, turn right x K. The stands (the firmware's neutral stand gait,
 repeated) give time to mark where the robot is. The folder builds, simulates and flashes like any run
@@ -31,6 +34,38 @@ MEASURE = (
     "Then: gridwalk calibrate fit --forward-cm D --forward-calls N --left-deg A --left-calls K "
     "--right-deg B --right-calls K --profile PROFILE --out CALIBRATED.toml",
 )
+
+
+NEUTRAL = (
+    "Flash it, power the servos: every servo turns to its neutral degrees (plus trim) and holds there.",
+    "Mount each horn on its spline as close as it goes to the neutral stance: each leg's hip pitch at alpha0 "
+    "and knee at beta0 (the two segments symmetric about the leg line, foot under the hip), hip roll leaning "
+    "the leg out by gamma0 (`gridwalk robot show` prints them).",
+    "What the spline's teeth cannot reach, put into the profile's [servos] trim_deg (degrees, + = the servo's "
+    "own positive direction), rebuild, and check again until every leg is straight and square.",
+)
+
+
+def neutral_plan(profile) -> dict:
+    """plan.json of the neutral-hold run: one stand call, after which the firmware holds the pose (pure)."""
+    from gridwalk.robot import gait_duration_s, plan_duration_s
+
+    motion = [MotionStep(STAND, 1, 0, "stand in neutral and hold it").as_dict()]
+    totals = {p: 0 for p in PLAN_STEPS}
+    totals[STAND] = 1
+    return {
+        "gridwalk": __version__,
+        "kind": "calibration",
+        "map": None,
+        "actions": [],
+        "cells": [],
+        "coords": [],
+        "calibration": {"purpose": "neutral", "measure": list(NEUTRAL)},
+        "motion": motion,
+        "motion_calls": totals,
+        "gait_seconds": {p: gait_duration_s(profile, p) for p in PLAN_STEPS},
+        "estimated_robot_seconds": round(plan_duration_s(profile, motion), 3),
+    }
 
 
 def calibration_steps(forward: int, turns: int, stand_calls: int) -> list[MotionStep]:
@@ -69,6 +104,7 @@ def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float
         "cells": [],
         "coords": [],
         "calibration": {
+            "purpose": "counts",
             "forward_calls": forward,
             "turn_calls": turns,
             "stand_calls": stand_calls,
@@ -92,14 +128,19 @@ def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> No
 
     steps = [MotionStep(s["primitive"], s["count"], 0, s["why"]) for s in plan["motion"]]
     c = plan["calibration"]
+    if c["purpose"] == "neutral":
+        title = "Neutral pose: stand and hold it, for mounting the servo horns and setting trims (no map route)"
+        again = "gridwalk calibrate neutral --out DIR --profile robot.toml"
+    else:
+        title = (f"Calibration run: forward x{c['forward_calls']}, stand, turn left x{c['turn_calls']}, stand, "
+                 f"turn right x{c['turn_calls']} (no map route)")
+        again = (f"gridwalk calibrate plan --out DIR --forward {c['forward_calls']} --turns {c['turn_calls']} "
+                 f"--stand-s {c['stand_seconds']:g} --profile robot.toml")
     with atomic_dir(out) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
-        (tmp / "dataArray.h").write_text(render_plan_header(
-            steps, title=f"Calibration run: forward x{c['forward_calls']}, stand, turn left x{c['turn_calls']}, "
-                         f"stand, turn right x{c['turn_calls']} (no map route)"), encoding="utf-8")
+        (tmp / "dataArray.h").write_text(render_plan_header(steps, title=title), encoding="utf-8")
         shutil.copyfile(profile_path, tmp / "robot.toml")
         (tmp / "config.toml").write_text(
-            "# gridwalk calibration run (no map): `gridwalk calibrate plan --out DIR "
-            f"--forward {c['forward_calls']} --turns {c['turn_calls']} --profile robot.toml` re-makes it;\n"
+            f"# gridwalk calibration run (no map): `{again}` re-makes it;\n"
             "# the firmware commands read the robot profile from here.\n"
             'profile = "robot.toml"\n', encoding="utf-8")
