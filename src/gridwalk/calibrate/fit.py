@@ -209,6 +209,7 @@ def calibration_table(f: Fit, old: dict, source_name: str) -> str:
             "range": [_num(10 * (m.lateral_cm - rc) / n_f), _num(10 * (m.lateral_cm + rc) / n_f)],
             "source": f"measured {on}: {m.lateral_cm:+g} cm sideways over {n_f} forward calls (+ = left)"},
         "measured_on": on,
+        "measured_calls": {"value": [n_f, n_l, n_r], "source": "forward, left and right calls of the run measured"},
     }
     lines = [
         "[calibration]",

@@ -136,6 +136,11 @@ class Measured:
     turn_right_deg_per_call: float
     lateral_mm_per_call: float = 0.0  # sideways drift per forward call, + = to the robot's left
     measured_on: str = ""  # ISO date of the measurement
+    calls: tuple[int, int, int] = (0, 0, 0)  # forward, left and right calls measured (0: not stated)
+
+    @property
+    def forward_calls(self) -> int:
+        return self.calls[0]
 
 
 @dataclass(frozen=True)
@@ -435,15 +440,22 @@ def _measured(c: _Reader) -> Measured | None:
         date = date.isoformat()
     if not isinstance(date, str):
         raise c.fail("measured_on", f"must be a date, got {date!r}")
+    calls = (0, 0, 0)
+    if "measured_calls" in c.t:
+        calls = c.raw("measured_calls")
+        if not (isinstance(calls, list) and len(calls) == 3 and all(
+                isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in calls)):
+            raise c.fail("measured_calls", f"must be [forward, left, right] whole numbers of calls, got {calls!r}")
+        calls = tuple(calls)
     missing = [k for k, v in got.items() if v is None]
     if len(missing) == len(MEASURED_FIELDS):
-        if lateral is not None or date:
+        if lateral is not None or date or any(calls):
             raise c.fail(missing[0], "is missing (the measured figures come together)")
         return None
     if missing:
         raise c.fail(missing[0], "is missing (the measured figures come together)")
     return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
-                    lateral or 0.0, date)
+                    lateral or 0.0, date, calls)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:
