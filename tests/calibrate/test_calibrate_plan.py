@@ -5,10 +5,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gridwalk.cli import main
-from gridwalk.robot import load_profile, plan_duration_s
+from gridwalk.robot import load_profile, plan_duration_s, plan_poses
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_MAP = ROOT / "examples" / "maps" / "paper_4x4.txt"
@@ -51,24 +52,40 @@ def test_bad_plan_input(work, capsys, args):
 
 
 def test_the_header_compiles_and_the_firmware_runs_it(work):
-    """The route-less plan builds, and the simulated UNO walks it pose for pose (stands included)."""
+    """The route-less plan builds, and the simulated UNO walks it pose for pose; while it stands, every servo
+    holds its neutral degrees plus trim (what `calibrate neutral`'s one stand call holds for good)."""
     if not shutil.which("avr-gcc") or not Path("/usr/include/simavr/sim_avr.h").is_file():
         pytest.skip("avr-gcc / simavr not installed")
-    assert main(["calibrate", "plan", "--out", "cal", "--forward", "1", "--turns", "1", "--stand-s", "1"]) == 0
+    import tomllib
+
+    from gridwalk import firmware
+    from gridwalk.robot import DEFAULT_PROFILE
+    from gridwalk.robot.kinematics import servo_deg_to_counts
+    from gridwalk.robot.profile import profile_toml, set_value
+
+    trims = [0.0] * 12
+    trims[4], trims[9] = 3.5, -2.0
+    doc = set_value(tomllib.loads(Path(DEFAULT_PROFILE).read_text()), "servos.trim_deg", trims)
+    (work / "trimmed.toml").write_text(profile_toml(doc))
+    assert main(["calibrate", "plan", "--out", "cal", "--forward", "1", "--turns", "1", "--stand-s", "1",
+                 "--profile", "trimmed.toml"]) == 0
     # host C++ reads it back
     src = work / "read.cpp"
     src.write_text('#include "dataArray.h"\n#include <cstdio>\nint main() { printf("%d %d %d %d\\n", '
                    "GW_PLAN_KIND_CALIBRATION, GW_ROUTE_LEN, GW_PLAN_LEN, gw_plan_prim[1]); }\n")
     subprocess.run(["g++", "-I", "cal", str(src), "-o", "read"], check=True)
     assert subprocess.run(["./read"], capture_output=True, text=True).stdout == "1 0 5 4\n"
-    from gridwalk import firmware
-
     firmware.build("cal", quiet=True)
     report = firmware.sim("cal", quiet=True)
     c = report["check"]
     assert c["poses"] == c["expected_poses"] and c["max_count_diff"] == 0 and c["log_ends_done"]
     log = (work / "cal" / "firmware" / "sim" / "serial.log").read_text()
     assert "step 2/5 stand x2" in log
+    prof = load_profile(work / "trimmed.toml")
+    ps = plan_poses(prof, json.loads((work / "cal" / "plan.json").read_text())["motion"])
+    want = servo_deg_to_counts(prof, [90.0 + t for t in trims])
+    standing = ps.counts[np.isin(ps.step, [1, 3])]
+    assert len(standing) > 10 and (standing == want).all()
 
 
 def calibrated(work, left_deg="90", forward_cm="50.6"):
@@ -130,27 +147,3 @@ def test_neutral_writes_a_hold_plan(work, capsys):
     assert "#define GW_PLAN_KIND_CALIBRATION 1" in (work / "neu" / "dataArray.h").read_text()
     assert "Mount each horn" in capsys.readouterr().out
     assert main(["calibrate", "neutral"]) == 2  # --out is required
-
-
-def test_neutral_firmware_holds_every_servo_at_neutral_plus_trim(work):
-    if not shutil.which("avr-gcc") or not Path("/usr/include/simavr/sim_avr.h").is_file():
-        pytest.skip("avr-gcc / simavr not installed")
-    from gridwalk import firmware
-    from gridwalk.robot import DEFAULT_PROFILE
-    from gridwalk.robot.kinematics import servo_deg_to_counts
-
-    prof = load_profile(DEFAULT_PROFILE)
-    trims = [0.0] * 12
-    trims[4], trims[9] = 3.5, -2.0  # a trimmed robot holds its trimmed neutral
-    import tomllib
-
-    from gridwalk.robot.profile import profile_toml, set_value
-
-    doc = set_value(tomllib.loads(Path(DEFAULT_PROFILE).read_text()), "servos.trim_deg", trims)
-    (work / "trimmed.toml").write_text(profile_toml(doc))
-    assert main(["calibrate", "neutral", "--out", "neu", "--profile", "trimmed.toml"]) == 0
-    firmware.sim("neu", quiet=True)
-    times, poses = firmware.read_trace(work / "neu" / "firmware" / "sim" / "trace.csv")
-    want = servo_deg_to_counts(prof, [90.0 + t for t in trims])
-    ch = list(prof.servos.channel)
-    assert len(poses) > 2 and all([p[c] for c in ch] == list(want) for p in poses)
