@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gridwalk.cli import main
+from gridwalk.motion import read_plan
 from gridwalk.robot import load_profile, plan_duration_s, plan_poses
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,7 +30,7 @@ def test_plan_writes_a_route_less_run_folder(work, capsys):
     steps = [(s["primitive"], s["count"]) for s in plan["motion"]]
     assert steps == [("forward", 10), ("stand", 10), ("turn_left", 10), ("stand", 10), ("turn_right", 10)]
     assert plan["estimated_robot_seconds"] == pytest.approx(
-        plan_duration_s(load_profile(work / "cal" / "robot.toml"), plan["motion"]))
+        plan_duration_s(load_profile(work / "cal" / "robot.toml"), read_plan(plan["motion"])))
     h = (work / "cal" / "dataArray.h").read_text()
     assert "#define GW_PLAN_KIND_CALIBRATION 1" in h and "#define GW_ROUTE_LEN 0" in h
     assert "gw_route_actions[" not in h and "#define GW_PLAN_CODE_STAND 4" in h
@@ -82,7 +83,7 @@ def test_the_header_compiles_and_the_firmware_runs_it(work):
     log = (work / "cal" / "firmware" / "sim" / "serial.log").read_text()
     assert "step 2/5 stand x2" in log
     prof = load_profile(work / "trimmed.toml")
-    ps = plan_poses(prof, json.loads((work / "cal" / "plan.json").read_text())["motion"])
+    ps = plan_poses(prof, read_plan(json.loads((work / "cal" / "plan.json").read_text())["motion"]))
     want = servo_deg_to_counts(prof, [90.0 + t for t in trims])
     standing = ps.counts[np.isin(ps.step, [1, 3])]
     assert len(standing) > 10 and (standing == want).all()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from gridwalk import __version__
 from gridwalk.errors import UserError
-from gridwalk.motion import MotionStep, call_totals
+from gridwalk.motion import MotionStep, call_totals, read_plan
 from gridwalk.primitives import PLAN_STEPS, STAND
 
 MEASURE = (
@@ -114,7 +114,7 @@ def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float
         "motion": motion,
         "motion_calls": totals,
         "gait_seconds": {p: gait_duration_s(profile, p) for p in PLAN_STEPS},
-        "estimated_robot_seconds": round(plan_duration_s(profile, motion), 3),
+        "estimated_robot_seconds": round(plan_duration_s(profile, steps), 3),
     }
 
 
@@ -126,7 +126,7 @@ def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> No
     from gridwalk.pipeline import dumps_json
     from gridwalk.runs import atomic_dir
 
-    steps = [MotionStep(s["primitive"], s["count"], 0, s["why"]) for s in plan["motion"]]
+    steps = read_plan(plan["motion"])
     c = plan["calibration"]
     if c["purpose"] == "neutral":
         title = "Neutral pose: stand and hold it, for mounting the servo horns and setting trims (no map route)"
