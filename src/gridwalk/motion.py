@@ -206,26 +206,34 @@ def _diffuse(steps: list[MotionStep], actions, pc: PerCall, cell_mm: float) -> l
 _HEADING_DEG = {"Right": 0.0, "Up": 90.0, "Left": 180.0, "Down": -90.0}  # x = column, y = up the map
 
 
-def dead_reckon(steps, per_call: PerCall, heading: str = "Down") -> list[tuple[float, float, float]]:
-    """Pose (x mm, y mm, yaw deg) after each step, from (0, 0) facing `heading`; x = columns to the right,
-    y = rows up the map. A reverse call is taken to move back as far as a forward call moves ahead."""
+def call_moves(per_call: PerCall) -> dict[str, tuple[float, float, float]]:
+    """What one call of each primitive does, (forward mm, left mm, yaw deg) in the heading frame at its start.
+    A reverse call is taken to move back as far as a forward call moves ahead; turns turn on the spot."""
+    f, lat = per_call.forward_mm, per_call.lateral_mm
+    return {"forward": (f, lat, 0.0), "reverse": (-f, -lat, 0.0), "turn_left": (0.0, 0.0, per_call.left_deg),
+            "turn_right": (0.0, 0.0, -per_call.right_deg), "stand": (0.0, 0.0, 0.0)}
+
+
+def dead_reckon(steps, per_call, heading: str = "Down", every_call: bool = False) -> list[tuple[float, float, float]]:
+    """Pose (x mm, y mm, yaw deg) after each step (or after every call), from (0, 0) facing `heading`; x = columns
+    to the right, y = rows up the map. `per_call` is a PerCall or {primitive: (forward mm, left mm, yaw deg)}:
+    each call moves in the heading frame at its start, then turns."""
+    moves = call_moves(per_call) if isinstance(per_call, PerCall) else per_call
     x = y = 0.0
     yaw = _HEADING_DEG[heading]
     poses = []
     for st in steps:
         st = st if isinstance(st, dict) else st.as_dict()
-        prim, n = st["primitive"], int(st["count"])
-        if prim == "turn_left":
-            yaw += n * per_call.left_deg
-        elif prim == "turn_right":
-            yaw -= n * per_call.right_deg
-        elif prim in ("forward", "reverse"):
-            sgn = 1.0 if prim == "forward" else -1.0
-            # n calls along the current heading; drift sideways per call (to the robot's left)
+        dx, dy, dyaw = moves[st["primitive"]]
+        for _ in range(int(st["count"])):
             c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-            x += sgn * n * (per_call.forward_mm * c - per_call.lateral_mm * s)
-            y += sgn * n * (per_call.forward_mm * s + per_call.lateral_mm * c)
-        poses.append((x, y, yaw))
+            x += dx * c - dy * s
+            y += dx * s + dy * c
+            yaw += dyaw
+            if every_call:
+                poses.append((x, y, yaw))
+        if not every_call:
+            poses.append((x, y, yaw))
     return poses
 
 

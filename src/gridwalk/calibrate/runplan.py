@@ -50,7 +50,7 @@ def neutral_plan(profile) -> dict:
     """plan.json of the neutral-hold run: one stand call, after which the firmware holds the pose (pure)."""
     from gridwalk.robot import gait_duration_s, plan_duration_s
 
-    motion = [MotionStep(STAND, 1, 0, "stand in neutral and hold it").as_dict()]
+    steps = [MotionStep(STAND, 1, 0, "stand in neutral and hold it")]
     totals = {p: 0 for p in PLAN_STEPS}
     totals[STAND] = 1
     return {
@@ -61,10 +61,10 @@ def neutral_plan(profile) -> dict:
         "cells": [],
         "coords": [],
         "calibration": {"purpose": "neutral", "measure": list(NEUTRAL)},
-        "motion": motion,
+        "motion": [s.as_dict() for s in steps],
         "motion_calls": totals,
         "gait_seconds": {p: gait_duration_s(profile, p) for p in PLAN_STEPS},
-        "estimated_robot_seconds": round(plan_duration_s(profile, motion), 3),
+        "estimated_robot_seconds": round(plan_duration_s(profile, steps), 3),
     }
 
 
