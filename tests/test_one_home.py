@@ -57,3 +57,9 @@ def test_the_avrdude_line_lives_in_toolchain_mk():
 
 def test_the_prescale_formula_lives_in_the_profile():
     assert _hits(r"/\s*\(?\s*4096", {"src/gridwalk/robot/profile.py"}) == []
+
+
+def test_the_interfaces_page_speaks_of_the_product():
+    """docs/interfaces.md describes the border as it is: modules and files, not who built them."""
+    text = (ROOT / "docs" / "interfaces.md").read_text(encoding="utf-8")
+    assert re.findall(r"\bissues? [A-Z]\b|\(issue \w+", text) == []
