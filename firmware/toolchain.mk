@@ -3,7 +3,8 @@
 # never typed anywhere else. Plain `NAME = value` lines; $(NAME) refers to another line.
 
 # Debian packages `make test` needs; `make apt` (top-level Makefile) installs the missing ones.
-APT_PKGS = g++ make gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev
+# (chromium: the report's browser checks, tests/report/test_report_browser.py)
+APT_PKGS = g++ make gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev chromium
 
 # The board: Arduino UNO.
 MCU = atmega328p

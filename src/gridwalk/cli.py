@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import time
@@ -20,51 +21,31 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{self.prog}: {message}")
 
 
-# (flag, RunConfig field, help). Values stay strings here; config.validate checks them all alike.
-RUN_FLAGS = (
-    ("--map", "map", "map file, or a built-in map: 4x4, 8x8"),
-    ("--out", "out", "output folder (default runs/<map name>)"),
-    ("--seed", "seed", "random seed (default 0)"),
-    ("--episodes", "episodes", "episodes, or auto: 500 and more until the route is shortest (default auto)"),
-    ("--max-episodes", "max_episodes", "cap of --episodes auto (default 128000)"),
-    ("--alpha", "alpha", "learning rate (default 0.1)"),
-    ("--gamma", "gamma", "discount (default 0.99)"),
-    ("--max-steps", "max_steps", "environment steps per episode, or auto: 1000 or one whole try (default auto)"),
-    ("--eps-min", "eps_min", "epsilon floor (default 0.01)"),
-    ("--eps-max", "eps_max", "epsilon at episode 0 (default 1.0)"),
-    ("--eps-decay", "eps_decay", "epsilon decay rate per episode (default 0.01)"),
-    ("--ties", "ties", "greedy ties while training: first (lowest index) or random (default first)"),
-    ("--init", "init", "initial Q: zero (the paper), optimistic or heuristic (default zero)"),
-    ("--episode", "episode", "block (1000 steps with restarts, the authors') or try (default block)"),
-    ("--time-limit", "time_limit", "steps of one try inside a block, or auto (default auto)"),
-    ("--slippery", "slippery", "slippery moves as Gymnasium's is_slippery: true/false (default false)"),
-    ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
-    ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
-    ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
-    ("--counts", "counts", "calls per cell and turn: fixed, diffused (error diffusion) or auto (default: "
-                           "diffused for a calibrated profile in heading mode, else fixed)"),
-    ("--cell-cm", "cell_cm", "the floor's cell size in cm (default: the profile's)"),
-    ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
-)
-
-
 def _add_run_flags(p: argparse.ArgumentParser, skip=()):
-    for flag, dest, help_ in RUN_FLAGS:
+    """One flag per RunConfig setting (gridwalk.config): --name-with-dashes, its help from the declaration.
+    Values stay text here; config.validate checks flags and TOML values alike."""
+    from gridwalk.config import SETTINGS
+
+    for f in SETTINGS:
+        flag = "--" + f.name.replace("_", "-")
         if flag not in skip:
-            p.add_argument(flag, dest=dest, default=None, metavar=dest.upper(), help=help_)
+            p.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=f.metadata["help"])
 
 
 def _overrides(args) -> dict:
-    return {dest: getattr(args, dest, None) for _, dest, _ in RUN_FLAGS}
+    from gridwalk.config import FIELD_NAMES
+
+    return {name: getattr(args, name, None) for name in FIELD_NAMES}
 
 
 def _say(msg: str) -> None:
     print(msg, flush=True)
 
 
-def _console():
-    """A rich console on stderr when a person is watching, else None (pipes and CI stay plain)."""
-    if not sys.stderr.isatty():
+def _console(quiet: bool = False):
+    """A rich console on stderr when a person is watching (stdout and stderr terminals), else None: pipes, CI
+    and --quiet stay plain."""
+    if quiet or not (sys.stdout.isatty() and sys.stderr.isatty()):
         return None
     from rich.console import Console
 
@@ -79,32 +60,75 @@ def _attempt_printer(console):
     return show
 
 
-def cmd_run(args) -> int:
-    from gridwalk import pipeline
-    from gridwalk.config import resolve
-    from gridwalk.runs import check_out_dir
+def _short(items: list[str], head: int = 10, tail: int = 2) -> str:
+    return " ".join(items if len(items) <= head + tail + 1 else [*items[:head], "...", *items[-tail:]])
 
-    cfg = resolve(args.config, _overrides(args))
-    out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
-    check_out_dir(out)
-    t0 = time.perf_counter()
-    console = _console()
-    if console is None:
-        res = pipeline.compute(cfg)
-    else:
-        with console.status("learning ..."):
-            res = pipeline.compute(cfg, on_attempt=_attempt_printer(console))
-    plan = pipeline.write(res, out)
+
+def summary_table(plan: dict, out: str, mode: str, files: list[str], seconds: float) -> str:
+    """The end of `gridwalk run`: what the robot will do and where everything went, one row per topic."""
     est = plan["estimated_robot_seconds_by_mode"]
-    _say(f"route ({plan['route_length']} moves, shortest {plan['shortest_length']}): {' '.join(plan['actions'])}")
-    _say(f"coords: {' '.join(f'({x},{y})' for x, y in plan['coords'])}")
-    _say(f"learned in {plan['episodes_used']} episodes; motion plan: {len(plan['motion'])} steps, "
-         f"{sum(plan['motion_calls'].values())} gait calls")
-    _say("estimated robot time: " + ", ".join(
-        f"{m} mode {v:.1f} s ({v / 60:.1f} min){' <- this plan' if m == cfg.motion else ''}"
-        for m, v in est.items()))
-    _say(f"wrote {out}/ (plan.json, dataArray.h, q_table.npy, q_table.csv, training.csv, config.toml) "
-         f"in {time.perf_counter() - t0:.2f} s")
+    attempts = plan["learning"]["attempts"]
+    other = ", ".join(f"{m} mode {v:.1f} s ({v / 60:.1f} min)" for m, v in est.items() if m != mode)
+    rows = [
+        ("route", f"{plan['route_length']} moves (shortest {plan['shortest_length']}): "
+                  + _short(plan["actions"])),
+        ("cells", f"{len(plan['cells'])}, Table I (x,y): " + _short([f"({x},{y})" for x, y in plan["coords"]])),
+        ("learned", f"{plan['episodes_used']} episodes"
+                    + (f" (attempt {len(attempts)} of --episodes auto)" if len(attempts) > 1 else "")),
+        ("motion", f"{len(plan['motion'])} steps, {sum(plan['motion_calls'].values())} gait calls"),
+        ("robot time", f"{mode} mode {est[mode]:.1f} s ({est[mode] / 60:.1f} min) <- this plan"
+                       + (f"; {other}" if other else "")),
+        ("files", f"{out.rstrip('/')}/ " + " ".join(files)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines) + f"\n{'':<{width}}  written in {seconds:.2f} s"
+
+
+RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training.csv", "config.toml", "map.txt",
+             "robot.toml"]
+
+
+def cmd_run(args) -> int:
+    from gridwalk.config import resolve
+    from gridwalk.grid import read_map
+    from gridwalk.runs import check_out_dir, safe_name
+
+    t0 = time.perf_counter()
+    cfg = resolve(args.config, _overrides(args))
+    out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
+    inputs = (cfg.map, cfg.profile, args.config)
+    check_out_dir(out, force=args.force, inputs=inputs)
+    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
+    painter = None
+    if not args.no_report:
+        from gridwalk.report import available
+        from gridwalk.report.build import NOT_AVAILABLE
+        from gridwalk.report.painter import Painter
+
+        if available():
+            painter = Painter.start()  # imports matplotlib on the other core while this one learns
+        else:
+            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    try:
+        from gridwalk import pipeline
+
+        console = _console(args.quiet)
+        if console is None:
+            res = pipeline.compute(cfg, rows=rows)
+        else:
+            with console.status("learning ..."):
+                res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
+        plan = pipeline.write(res, out, force=args.force, inputs=inputs)
+        files = list(RUN_FILES)
+        if painter is not None:
+            drawn = painter.draw(out)
+            files.append(f"report/ ({', '.join(drawn.pictures)}, report.html)")
+    finally:
+        if painter is not None:
+            painter.close()
+    if not args.quiet:
+        _say(summary_table(plan, out, cfg.motion, files, time.perf_counter() - t0))
     return 0
 
 
@@ -112,40 +136,85 @@ SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest le
                    "seconds", "error")
 
 
+BATCH_RESERVED = ("summary.csv", "manifest.json")
+
+
+def batch_names(maps) -> list[str]:
+    """One folder name per map: its stem made safe (runs.safe_name), never a batch file's name, unique even on a
+    case-insensitive file system."""
+    from gridwalk.runs import safe_name
+
+    names, used = [], set()
+    for m in maps:
+        stem = safe_name(Path(m).stem)
+        if stem.lower() in BATCH_RESERVED:
+            stem = f"{stem}-map"
+        name, k = stem, 2
+        while name.lower() in used:
+            name, k = f"{stem}-{k}", k + 1
+        used.add(name.lower())
+        names.append(name)
+    return names
+
+
 def cmd_batch(args) -> int:
     import csv
-    import dataclasses
     import io
 
-    from gridwalk import pipeline
-    from gridwalk.config import resolve, validate
-    from gridwalk.grid import read_map
-    from gridwalk.runs import check_out_dir
+    from gridwalk.config import resolve
+    from gridwalk.runs import atomic_dir, check_out_dir
 
     if not args.maps:
         raise UserError("batch: give at least one map")
     base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
     out = Path(base.out or "runs/batch")
-    check_out_dir(str(out))
-    rows, used, failed = [], set(), 0
-    console = _console()
+    inputs = (*args.maps, base.profile, args.config)
+    check_out_dir(str(out), force=args.force, inputs=inputs)
+    rows: list = []
+    console = _console(args.quiet)
     progress = None
     if console is not None:
         from rich.progress import Progress
 
         progress = Progress(console=console, transient=True)
         progress.start()
-        task = progress.add_task("maps", total=len(args.maps))
-    for m in args.maps:
-        stem = Path(m).stem or "map"
-        name, k = stem, 2
-        while name in used:
-            name, k = f"{stem}-{k}", k + 1
-        used.add(name)
+        progress.add_task("maps", total=len(args.maps))
+    try:
+        # The batch folder is one atomic folder: its run folders and summary.csv appear together.
+        with atomic_dir(out, kind="batch", force=args.force, inputs=inputs) as tmp:
+            failed = _batch_maps(args.maps, base, tmp, rows, progress, args.report)
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
+            (tmp / "summary.csv").write_text(buf.getvalue(), encoding="utf-8")
+    finally:
+        if progress is not None:
+            progress.stop()
+    if not args.quiet:
+        _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+    if failed:
+        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
+def _batch_maps(maps, base, tmp: Path, rows: list, progress, report: bool) -> int:
+    import dataclasses
+
+    from gridwalk import pipeline
+    from gridwalk.config import validate
+    from gridwalk.grid import read_map
+
+    failed = 0
+    task = progress.task_ids[0] if progress is not None else None
+    for m, name in zip(maps, batch_names(maps)):
         t0 = time.perf_counter()
         try:
             res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
-            plan = pipeline.write(res, str(out / name))
+            plan = pipeline.write(res, str(tmp / name))
+            if report:
+                from gridwalk.report import write as write_report
+
+                write_report(tmp / name)
             rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
                          plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
         except UserError as e:
@@ -158,19 +227,11 @@ def cmd_batch(args) -> int:
             rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
         if progress is not None:
             progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")
-    if progress is not None:
-        progress.stop()
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".summary.csv.tmp"
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, out / "summary.csv")
-    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
-    if failed:
-        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    return 0
+    return failed
+
+
+FORCE_HELP = ("replace --out even if it holds files gridwalk did not write (never /, the home or current "
+              "folder, a folder with a .git or with the input files)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -178,28 +239,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"gridwalk {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, ...)")
+    run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, report/ ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
+    run.add_argument("--force", action="store_true", help=FORCE_HELP)
+    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
     batch.add_argument("maps", nargs="*", help="map files")
     batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
     _add_run_flags(batch, skip=("--map",))
+    batch.add_argument("--force", action="store_true", help=FORCE_HELP)
+    batch.add_argument("--report", action="store_true", help="also draw OUT/<map>/report/ for every solved map")
+    batch.add_argument("--quiet", action="store_true", help="print nothing but errors")
     batch.set_defaults(func=cmd_batch)
 
     from gridwalk import firmware
     from gridwalk.calibrate import cli as calibrate_cli
+    from gridwalk.report import cli as report_cli
     from gridwalk.robot import cli as robot_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
     calibrate_cli.register(sub)
+    report_cli.register(sub)
     from gridwalk.link import cli as link_cli
 
     link_cli.register(sub)
     return p
+
+
+def _os_error(e: OSError) -> str:
+    """The environment refused (full disk, permissions, read-only file system ...): one line, no traceback."""
+    where = f" ({e.filename})" if e.filename else ""
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left on the device{where}; nothing was written"
+    return f"{e.strerror or e}{where}"
+
+
+def _quiet_stdout() -> None:
+    """After a failed write to stdout, the interpreter's final flush would fail again: point it at /dev/null."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def _print_notes(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
@@ -210,7 +297,11 @@ def _print_notes(message, category, filename, lineno, file=None, line=None, _def
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    from gridwalk.runs import install_signal_handlers
+
+    if argv is None:
+        argv = sys.argv[1:]
+        install_signal_handlers()  # SIGTERM and SIGHUP clean up like Ctrl-C (only for the real command)
     with warnings.catch_warnings():
         warnings.simplefilter("default", Note)  # each note once
         warnings.showwarning = _print_notes
@@ -218,20 +309,35 @@ def main(argv=None) -> int:
 
 
 def _main(argv) -> int:
+    from gridwalk.runs import Terminated
+
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware or stream (see gridwalk --help)")
-        return int(args.func(args) or 0)
+            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return code
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line
         print(f"error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
+        print("error: interrupted; nothing half-written was left", file=sys.stderr)
         return 130
+    except Terminated as t:
+        import signal
+
+        print(f"error: stopped by {signal.Signals(t.signum).name}; nothing half-written was left", file=sys.stderr)
+        return 128 + t.signum
     except BrokenPipeError:
+        _quiet_stdout()
         return 1
+    except OSError as e:
+        if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG) and e.filename is None:
+            _quiet_stdout()  # most likely stdout itself (`> /dev/full`)
+        print(f"error: {' '.join(_os_error(e).split())}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as e:  # a bug of ours: still one line, the traceback on request
         if os.environ.get("GRIDWALK_DEBUG"):
             raise
