@@ -54,7 +54,10 @@ def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys, paper_head
         s = vr.stop()
     # every pose after the power-up neutral is the compiled-in plan's (plan_poses), in order
     s["trace"] = str(tmp_path / "vr" / "trace.csv")
-    c = fwmod.check_against_plan(s, fast["profile"], plan)
+    from gridwalk.motion import MotionStep
+    from gridwalk.simcheck import check_against_plan
+
+    c = check_against_plan(s, fast["profile"], [MotionStep(st["primitive"], st["count"], 0, "") for st in plan])
     assert c["poses"] == c["expected_poses"] and c["max_count_diff"] == 0
     assert c["worst_move_time_error"] <= 0.1  # 20 ms moves against the 1-2 ms steps of millis()
     assert calls_in_trace(Path(s["trace"]), fast["profile"]) == expected_calls(plan)

@@ -29,7 +29,7 @@ def calls_in_trace(trace: Path, profile) -> list[str]:
     """Every whole gait call in a PWM trace, in order. Poses that are no whole call (a call cut by a stop or a
     reset, a stand move back to neutral, the power-up neutral) are skipped; a call counts only if all its poses
     appear in a row."""
-    from gridwalk.firmware import read_trace
+    from gridwalk.simcheck import read_trace
 
     _, poses = read_trace(trace)
     ch = list(profile.servos.channel)
