@@ -3,6 +3,7 @@ virtual robot (the real firmware in simavr on a pty), each judged from the PWM t
 exactly once and in order, or the stream stopped with a clear error and the robot holds a resumable state.
 
     python bench/bench_link.py --runs 1000 [--seed S] [--jobs 2]
+    python bench/bench_link.py --first-step [--repeat 5]   # the paper plan, shipped robot, real time
 
 The robot uses the shipped profile with every move 5-12x shorter (the protocol does not care how long a call
 takes). Ends with one line: `link: N runs, C completed, E stopped with an error, S skipped, D doubled`."""
@@ -29,7 +30,12 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2, help="streams at once (each is one simavr process)")
     ap.add_argument("--max-steps", type=int, default=3)
+    ap.add_argument("--first-step", action="store_true",
+                    help="time from the host's start to the robot's first step, paper plan, shipped robot")
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
+    if args.first_step:
+        return first_step(args.repeat)
     if args.runs < 1 or args.jobs < 1:
         print("error: --runs and --jobs must be >= 1", file=sys.stderr)
         return 2
@@ -37,7 +43,7 @@ def main() -> int:
 
     from gridwalk.link.proxy import Faults
     from gridwalk.link.soak import run_trial
-    from gridwalk.link.tables import tables_hash
+    from gridwalk.export.tables_hash import tables_hash
 
     tmp = Path(tempfile.mkdtemp(prefix="gw-bench-link-"))
     prof = fast_profile(tmp)
@@ -80,6 +86,61 @@ def main() -> int:
     print(f"link: {args.runs} runs, {counts['completed']} completed, {counts['error']} stopped with an error, "
           f"{counts['skipped']} skipped, {counts['doubled']} doubled")
     return 0 if counts["skipped"] == counts["doubled"] == 0 and not not_resumable else 1
+
+
+def first_step(repeat: int) -> int:
+    """`gridwalk stream`'s path to the first step of the paper plan, against the virtual robot at real time:
+    with an upload (the firmware holds another plan) and without (it already holds the paper plan)."""
+    import random
+    import statistics
+
+    from linkhelpers import build_elf, fwmod
+
+    from gridwalk.cli import main as gw
+    from gridwalk.link import proto
+    from gridwalk.link.client import Link, stream_plan
+    from gridwalk.export.tables_hash import tables_hash
+    from gridwalk.link.virtual import VirtualRobot
+    from gridwalk.robot import load_profile
+
+    tmp = Path(tempfile.mkdtemp(prefix="gw-bench-first-"))
+    run = tmp / "paper"
+    assert gw(["run", str(ROOT / "examples" / "paper_4x4.toml"), "--out", str(run)]) == 0
+    import json
+
+    plan = json.loads((run / "plan.json").read_text())["motion"]
+    prof = load_profile(fwmod.run_profile(run))
+    words, h = proto.plan_words(plan), tables_hash(prof)
+    harness = fwmod.harness(tmp / "harness")
+    elfs = {"upload (the robot holds another plan)": build_elf(tmp / "other", prof, plan=[{"primitive": "turn_right", "count": 1}]),
+            "no upload (the robot holds this plan)": build_elf(tmp / "same", prof, header=(run / "dataArray.h").read_text())}
+    for k, (what, elf) in enumerate(elfs.items()):
+        times = []
+        for i in range(repeat):
+            vr = VirtualRobot(elf, tmp / f"vr-{k}-{i}", harness, realtime=1.0).start()  # a new robot each time
+            try:
+                t0 = time.monotonic()
+                link = Link(vr.port)
+                link.connect()
+                first: list[float] = []
+
+                def seen(st, first=first, t0=t0):
+                    if st.state == proto.State.RUNNING and not first:
+                        first.append(time.monotonic() - t0)
+                        raise StopIteration  # enough: the first step is walking
+
+                try:
+                    stream_plan(link, words, h, on_progress=seen, rng=random.Random(i))
+                except StopIteration:
+                    pass
+                link.request(proto.T.STOP)
+                link.close()
+                times.append(first[0])
+            finally:
+                vr.stop()
+        print(f"paper plan, {what}: first step {statistics.median(times):.3f} s after the host opened the port "
+              f"(median of {repeat}; min {min(times):.3f}, max {max(times):.3f})")
+    return 0
 
 
 if __name__ == "__main__":

@@ -76,10 +76,17 @@ uint8_t gwl_encode(uint8_t *out, uint8_t seq, uint8_t type, const uint8_t *paylo
   return (uint8_t)(len + GWL_FRAME_OVERHEAD);
 }
 
-// ---- tables hash: the order and widths here are mirrored by gridwalk/link/tables.py ----
-static uint32_t h_byte(uint32_t h, uint8_t b) { return (h ^ b) * 16777619UL; }
-static uint32_t h_u16(uint32_t h, uint16_t v) { return h_byte(h_byte(h, (uint8_t)v), (uint8_t)(v >> 8)); }
-static uint32_t h_u32(uint32_t h, uint32_t v) { return h_u16(h_u16(h, (uint16_t)v), (uint16_t)(v >> 16)); }
+#ifndef GW_TABLES_HASH
+#error "gw_profile.h has no GW_TABLES_HASH: regenerate it (gridwalk firmware build, or gridwalk robot export)"
+#endif
+
+// ---- tables hash: the order and widths here are mirrored by gridwalk/export/tables_hash.py. Only the host
+// tests compute it (against GW_TABLES_HASH, which the UNO reports): the UNO's flash is kept for walking. ----
+#if !defined(__AVR__)
+// noinline: one copy of each in flash (the hash runs once per HELLO; size matters, speed does not)
+static uint32_t __attribute__((noinline)) h_byte(uint32_t h, uint8_t b) { return (h ^ b) * 16777619UL; }
+static uint32_t __attribute__((noinline)) h_u16(uint32_t h, uint16_t v) { return h_byte(h_byte(h, (uint8_t)v), (uint8_t)(v >> 8)); }
+static uint32_t __attribute__((noinline)) h_u32(uint32_t h, uint32_t v) { return h_u16(h_u16(h, (uint16_t)v), (uint16_t)(v >> 16)); }
 static uint32_t h_f32(uint32_t h, float f) {
   uint32_t v;
   memcpy(&v, &f, 4);
@@ -118,3 +125,4 @@ uint32_t gwl_tables_hash() {
   }
   return h;
 }
+#endif

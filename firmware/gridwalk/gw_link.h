@@ -34,9 +34,11 @@ class GwlParser {
 // Encodes a frame into out (at least len + GWL_FRAME_OVERHEAD bytes); returns its length.
 uint8_t gwl_encode(uint8_t *out, uint8_t seq, uint8_t type, const uint8_t *payload, uint8_t len);
 
-// FNV-1a 32 over the robot tables of gw_profile.h as the firmware holds them (gridwalk.link.tables computes
-// the same from the profile): a plan made for other tables is refused.
+#if !defined(__AVR__)
+// FNV-1a 32 over the robot tables of gw_profile.h as compiled (host tests: it must equal GW_TABLES_HASH,
+// which Python computed from the profile and the UNO reports in HELLO).
 uint32_t gwl_tables_hash();
+#endif
 
 static inline void gwl_put16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
 static inline void gwl_put32(uint8_t *p, uint32_t v) { gwl_put16(p, (uint16_t)v); gwl_put16(p + 2, (uint16_t)(v >> 16)); }

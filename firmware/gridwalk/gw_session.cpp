@@ -310,7 +310,7 @@ void handle_frame() {
     info[2] = GWL_FW_MAJOR;
     info[3] = GWL_FW_MINOR;
     info[4] = GWL_FW_PATCH;
-    gwl_put32(info + 5, gwl_tables_hash());
+    gwl_put32(info + 5, GW_TABLES_HASH);
     gwl_put16(info + 9, GWL_EE_MAX_STEPS);
     info[11] = GWL_MAX_PAYLOAD;
     info[12] = GW_GAIT_STAND + 1;  // step codes: the primitives and the stand
@@ -334,7 +334,7 @@ void handle_frame() {
     case GWL_T_PLAN_BEGIN: {
       if (len != GWL_PLAN_BEGIN_BYTES) return nack(seq, type, GWL_NACK_BAD_LENGTH, len);
       if (moving) return nack(seq, type, GWL_NACK_BUSY, 0);
-      if (gwl_get32(p + 8) != gwl_tables_hash()) return nack(seq, type, GWL_NACK_PROFILE, 0);
+      if (gwl_get32(p + 8) != GW_TABLES_HASH) return nack(seq, type, GWL_NACK_PROFILE, 0);
       const uint8_t r = gws_upload_begin(gwl_get32(p), gwl_get16(p + 4), gwl_get16(p + 6));
       if (r) return nack(seq, type, r, GWL_EE_MAX_STEPS);
       return ack_status(seq, type);

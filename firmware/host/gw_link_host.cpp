@@ -2,7 +2,7 @@
 // Reads commands from stdin, one per line, and answers one line each:
 //   feed HEX                 bytes into the parser: "frame SEQ TYPE PAYLOADHEX" per frame found, then "ok"
 //   encode SEQ TYPE HEX      "HEX" of the encoded frame
-//   hash                     the robot tables hash (hex)
+//   hash                     the robot tables hash computed over the compiled tables, and GW_TABLES_HASH
 //   boot                     gws_begin(): "boot ERR"
 //   plan                     "plan SOURCE N CRC ID CALLS"  (CRC, ID hex)
 //   progress                 "progress POS RUN"
@@ -18,6 +18,7 @@
 #include <string.h>
 
 #include "gw_link.h"
+#include "gw_robot.h"
 #include "gw_store.h"
 
 static int unhex(const char *s, uint8_t *out, int max) {
@@ -63,7 +64,7 @@ int main() {
       hex(out, gwl_encode(out, (uint8_t)seq, (uint8_t)type, p, (uint8_t)n));
       printf("\n");
     } else if (!strcmp(line, "hash")) {
-      printf("%08lx\n", (unsigned long)gwl_tables_hash());
+      printf("%08lx %08lx\n", (unsigned long)gwl_tables_hash(), (unsigned long)GW_TABLES_HASH);
     } else if (!strcmp(line, "boot")) {
       printf("boot %u\n", gws_begin());
     } else if (!strcmp(line, "plan")) {

@@ -9,7 +9,7 @@ import pytest
 from linkhelpers import fast_profile, link_host
 
 from gridwalk.link import proto
-from gridwalk.link.tables import tables_hash
+from gridwalk.export.tables_hash import tables_hash
 from gridwalk.robot import DEFAULT_PROFILE, load_profile
 
 
@@ -51,7 +51,8 @@ def host(request, tmp_path_factory):
 
 
 def test_tables_hash_equals_python(host):
-    assert int(host("hash"), 16) == tables_hash(host.profile)
+    computed, reported = (int(v, 16) for v in host("hash").split())
+    assert computed == reported == tables_hash(host.profile)
 
 
 def test_shipped_and_fast_tables_differ():

@@ -15,7 +15,7 @@ from gridwalk.link import proto
 from gridwalk.link.client import Link, NackError
 from gridwalk.link.proxy import Faults
 from gridwalk.link.soak import calls_in_trace, expected_calls, run_trial
-from gridwalk.link.tables import tables_hash
+from gridwalk.export.tables_hash import tables_hash
 from gridwalk.link.virtual import VirtualRobot
 from gridwalk.robot import gait_duration_s
 

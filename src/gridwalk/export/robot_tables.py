@@ -18,6 +18,7 @@ from gridwalk.export.cgen import c_array as _arr
 from gridwalk.export.cescape import c_escape
 from gridwalk.export.cgen import c_file
 from gridwalk.export.cgen import c_float as _f
+from gridwalk.export.tables_hash import tables_hash
 from gridwalk.robot.gaits import GAIT_NAMES, all_gaits
 from gridwalk.robot.kinematics import REASONS, servo_deg_to_counts, solve
 from gridwalk.robot.poses import gait_poses
@@ -120,6 +121,9 @@ def header_text(profile: RobotProfile) -> str:
             out.append(f"    {{{rows}}}, /* {m}: {n} {label} */")
             m += 1
     out.append("};")
+    out.append("")
+    out.append("/* FNV-1a 32 of the tables above (gridwalk.export.tables_hash): the serial link's HELLO reports it. */")
+    out.append(f"#define GW_TABLES_HASH 0x{tables_hash(profile):08X}UL")
     out.append("")
     out.append("/* Gait names, indexed by gait code. */")
     for i, n in enumerate(names):

@@ -24,7 +24,7 @@ def _positive_float(name: str, v: float) -> float:
 def _run_plan(run_dir: str):
     from gridwalk import firmware as fwmod
     from gridwalk.link import proto
-    from gridwalk.link.tables import tables_hash
+    from gridwalk.export.tables_hash import tables_hash
     from gridwalk.robot import load_profile
 
     run = Path(run_dir)

@@ -133,12 +133,6 @@ def crc16(data: bytes, crc: int = 0xFFFF) -> int:
     return crc
 
 
-def fnv1a32(data: bytes, h: int = 0x811C9DC5) -> int:
-    for b in data:
-        h = ((h ^ b) * 0x01000193) & 0xFFFFFFFF
-    return h
-
-
 # --- frames ---
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
-"""The hash of the robot tables that the firmware reports in HELLO (firmware/gridwalk/gw_link.cpp,
-`gwl_tables_hash`): FNV-1a 32 over the tables of gw_profile.h in a fixed order, floats as the float32 the C
-compiler makes of the header's literals. A plan is streamed only to a robot whose tables hash equals the run
-profile's, so a plan for another robot or gait set is refused. The host tests compile the C side and compare."""
+"""The hash of the robot tables (gw_profile.h's GW_TABLES_HASH, which the firmware reports in HELLO of the
+serial link): FNV-1a 32 over the tables of gw_profile.h in a fixed order, floats as the float32 the C compiler
+makes of the header's literals. A plan is streamed only to a robot whose tables hash equals the run profile's, so
+a plan for another robot or gait set is refused. The host tests compute the same over the compiled tables in C
+(gw_link.cpp, gwl_tables_hash) and compare."""
 
 from __future__ import annotations
 
@@ -10,7 +11,12 @@ import struct
 
 import numpy as np
 
-from gridwalk.link.proto import fnv1a32
+
+
+def fnv1a32(data: bytes, h: int = 0x811C9DC5) -> int:
+    for b in data:
+        h = ((h ^ b) * 0x01000193) & 0xFFFFFFFF
+    return h
 
 
 def _f32(x: float) -> bytes:
