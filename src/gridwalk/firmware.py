@@ -441,8 +441,10 @@ def flash(run_path: str, port: str, baud: int | None = None, dry_run: bool = Fal
         raise UserError("avrdude not found (apt-get install avrdude)")
     r = run_tool(cmd, cwd=fwdir)
     if r.returncode != 0:
-        lines = [ln.strip() for ln in (r.stderr + r.stdout).splitlines() if ln.strip()]
-        why = next((ln for ln in reversed(lines) if "error" in ln.lower() or "can't" in ln.lower()),
+        lines = [ln.strip() for ln in (r.stderr + r.stdout).splitlines()
+                 if ln.strip() and "thank you" not in ln.lower()]
+        words = ("error", "can't", "cannot", "not ", "fail", "timeout", "denied")
+        why = next((ln for ln in lines if any(w in ln.lower() for w in words)),
                    lines[-1] if lines else f"exit status {r.returncode}")
         raise UserError(f"avrdude failed on {port}: {why}")
     print(f"flashed {hexf} ({_b(top)} B) to {port}")
