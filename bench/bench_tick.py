@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 
 from gridwalk import firmware as fw
-from gridwalk.export.header import render_header
+from gridwalk.export.data_array import render_header
 from gridwalk.motion import MotionStep
 from gridwalk.robot import DEFAULT_PROFILE, load_profile
 
@@ -39,6 +39,9 @@ def measure(tick: int, root: Path) -> dict:
 
 
 def main() -> None:
+    import gridwalk.robot.profile as profile_module
+
+    profile_module.TICK_MS_MIN = 1  # measure below the floor this very measurement sets
     ticks = [int(a) for a in sys.argv[1:]] or [1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 20]
     with tempfile.TemporaryDirectory(prefix="gwtick") as root:
         print("tick_ms  poses/expected  worst move time error  max count diff")
