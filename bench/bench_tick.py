@@ -15,6 +15,7 @@ from gridwalk import firmware as fw
 from gridwalk.export.data_array import render_header
 from gridwalk.motion import MotionStep
 from gridwalk.robot import DEFAULT_PROFILE, load_profile
+from gridwalk.simcheck import check_against_plan
 
 PLAN = [{"primitive": p, "count": 1} for p in ("forward", "turn_left", "reverse", "turn_right")]
 
@@ -33,7 +34,7 @@ def measure(tick: int, root: Path) -> dict:
     with tempfile.TemporaryDirectory() as t:
         s = fw.simulate(run / "firmware" / "gridwalk.elf", Path(t), 60000.0,
                         extra=["--addr", str(profile.pwm.i2c_address)])
-        c = fw.check_against_plan(s, profile, PLAN)
+        c = check_against_plan(s, profile, steps)
     return {"tick_ms": tick, "poses": c["poses"], "expected": c["expected_poses"],
             "worst_move_time_error": c.get("worst_move_time_error"), "max_count_diff": c.get("max_count_diff")}
 

@@ -271,9 +271,11 @@ def check_out(profile_in: Path, out: Path) -> None:
                             "over its input")
         if out.is_symlink():
             raise UserError(f"--out {out}: is a symbolic link; give a new file name")
-        try:
-            first = out.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
-        except OSError:
+        from gridwalk.files import read_bytes
+
+        try:  # bounded and non-blocking: a FIFO or a device at --out is refused, not read forever
+            first = read_bytes(out, f"--out {out}").decode("utf-8", "replace").split("\n", 1)[0]
+        except UserError:
             first = ""
         if not first.startswith(MARK):
             raise UserError(f"--out {out}: exists and was not written by gridwalk calibrate fit; give a new name")
