@@ -55,6 +55,13 @@ def _title(fig, text, sub=None):
                  color="#444444")
 
 
+def _axtitle(ax, text, fontsize=10.5):
+    """A title above the axes' top left corner. Placed as plain text: set_title would measure the tick labels
+    of every axes to find its height, a fifth of a figure's drawing time."""
+    ax.text(0.0, 1.0, text, transform=ax.transAxes, ha="left", va="bottom", fontsize=fontsize,
+            linespacing=1.3, clip_on=False)
+
+
 def save(fig, path) -> None:
     """PNG, with the pixel size the figure says (no tight crop: tests and pages rely on it)."""
     fig.savefig(path, format="png", dpi=DPI, pil_kwargs={"compress_level": 2})
@@ -103,10 +110,11 @@ def training(run: RunFolder):
         th = _thin(len(ep))
         top_ax.plot(ep[th], ret[th], color=SKY, lw=0.8, label="each episode")
         top_ax.plot(ep, _moving_average(ret, w), color=BLUE, lw=2.2, label=f"mean of the last {w}")
+        top_ax.set_ylim(0, max(1.0, float(ret.max()) * 1.05) if len(ret) else 1.0)
         meta = attempts_meta[k - 1] if 0 < k <= len(attempts_meta) else {}
         verdict = "greedy route shortest and safe ✓" if meta.get("ok", True) else "route not shortest: retried"
-        top_ax.set_title(f"attempt {k}: {len(ep)} episodes, {meta.get('init', '?')} start — {verdict}",
-                         loc="left", fontsize=10 if n == 1 else 8.5)
+        _axtitle(top_ax, f"attempt {k}: {len(ep)} episodes, {meta.get('init', '?')} start — {verdict}",
+                 fontsize=10 if n == 1 else 8.5)
         bottom.plot(ep, _moving_average(ok, w), color=GREEN, lw=2.2, label=f"success: episodes reaching G (last {w})")
         bottom.plot(ep, eps, color=VERMILION, lw=1.8, ls="--", label="epsilon = chance of a random move")
         bottom.set_ylim(-0.03, 1.05)
@@ -145,11 +153,9 @@ def _map_axes(ax, shape):
 
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=10, integer=True))
-    if max(n_rows, n_cols) <= 32:  # cell borders
-        ax.set_xticks(np.arange(-0.5, n_cols, 1.0), minor=True)
-        ax.set_yticks(np.arange(-0.5, n_rows, 1.0), minor=True)
-        ax.grid(which="minor", color="white", lw=1.2)
-        ax.tick_params(which="minor", length=0)
+    if max(n_rows, n_cols) <= 32:  # cell borders, as two line collections (minor ticks cost 2 ms each)
+        ax.vlines(np.arange(0.5, n_cols - 1, 1.0), -0.5, n_rows - 0.5, colors="white", lw=1.2, zorder=3.5)
+        ax.hlines(np.arange(0.5, n_rows - 1, 1.0), -0.5, n_cols - 0.5, colors="white", lw=1.2, zorder=3.5)
     for s in ("top", "right"):
         ax.spines[s].set_visible(True)
 
@@ -242,16 +248,16 @@ def grid(run: RunFolder):
     left.imshow(np.ma.masked_array(np.ones(hole.shape), mask=~hole), cmap=ListedColormap([HOLE]), extent=ext,
                 origin="upper", interpolation="nearest", zorder=3)
     _start_goal(left, run, big)
-    left.set_title("What was learned: the value of each cell" +
-                   ("\nand the greedy action (arrow); dark = obstacle H" if big <= ARROW_MAX_SIDE
-                    else "\n(dark = obstacle H)"), loc="left")
+    _axtitle(left, "What was learned: the value of each cell" +
+             ("\nand the greedy action (arrow); dark = obstacle H" if big <= ARROW_MAX_SIDE
+              else "\n(dark = obstacle H)"))
     _map_axes(left, run.shape)
 
     # Right: the route the robot walks.
     right.imshow(np.where(hole, 1, 0), cmap=ListedColormap([FREE, HOLE]), extent=ext, origin="upper",
                  interpolation="nearest", vmin=0, vmax=1)
     xy = _xy(run.plan["cells"], n_rows)
-    lw = max(1.0, min(4.0, 0.12 * cell_pt))
+    lw = max(2.0, min(4.0, 0.12 * cell_pt))
     right.plot(xy[:, 0], xy[:, 1], color=BLUE, lw=lw, zorder=4, solid_capstyle="round",
                label=f"route: {len(xy) - 1} moves")
     if 1 < len(xy) <= 4 * LABEL_MAX_CELLS:
@@ -270,7 +276,7 @@ def grid(run: RunFolder):
     notes = []
     if turns:
         tx, ty = np.array([t[0] for t in turns]), np.array([t[1] for t in turns])
-        right.scatter(tx, ty, s=(0.26 * cell_pt) ** 2 if big <= 32 else 16, marker="o", facecolor=ORANGE,
+        right.scatter(tx, ty, s=(0.26 * cell_pt) ** 2 if big <= 32 else 14, marker="o", facecolor=ORANGE,
                       edgecolor=BLACK, lw=0.8, zorder=7, label=f"turns on the spot: {len(turns)}")
         if numbered:
             seen: dict[tuple, int] = {}
@@ -283,13 +289,13 @@ def grid(run: RunFolder):
     heading = run.plan.get("heading", "Down")
     angle = {"Up": 0, "Left": 90, "Down": 180, "Right": 270}[heading]
     sx, sy = xy[0]
-    right.scatter([sx], [sy], s=(0.3 * cell_pt) ** 2 if big <= 32 else 40, marker=(3, 0, angle),
+    right.scatter([sx], [sy], s=(0.3 * cell_pt) ** 2 if big <= 32 else 90, marker=(3, 0, angle),
                   color=VERMILION, edgecolor=BLACK, lw=0.6, zorder=8, label=f"the robot faces {heading} at the start")
     heading = run.plan.get("heading", "Down")
     mode = run.plan.get("motion_mode", "heading")
     what = "it turns where the route changes direction" if mode == "heading" else \
         "the authors' way: turn, walk, turn back"
-    right.set_title(f"What the robot will do: the route, (x,y) per cell;\n{what}", loc="left")
+    _axtitle(right, f"What the robot will do: the route, (x,y) per cell;\n{what}")
     # Legend and the list of turns below the right panel, in the figure's bottom margin.
     w_in, h_in = fig.get_size_inches()
     x_in = L + side + gap + (side - pw) / 2
@@ -432,7 +438,7 @@ def firmware(run: RunFolder):
         ax.set_xlim(0, 100)
         ax.set_xticks([0, 50, 100])
         ax.set_xlabel("% of the ATmega328P")
-        ax.set_title("size", loc="left")
+        _axtitle(ax, "size")
         x += 2.4 + 1.5
     if sim:
         ax = _box(fig, x, B, W - x - 0.3, H)
@@ -454,7 +460,7 @@ def firmware(run: RunFolder):
         if "poses" in chk:
             verdict += (f"; {chk['poses']:,} of {chk['expected_poses']:,} servo poses, at most "
                         f"{chk.get('max_count_diff')} PWM counts off the plan")
-        ax.set_title(f"step log of the ELF in simavr against the plan\n{verdict}", loc="left", fontsize=9.5)
+        _axtitle(ax, f"step log of the ELF in simavr against the plan\n{verdict}", fontsize=9.5)
         ax.grid(axis="x", alpha=0.3)
         _prim_legend(fig, {p for p in prims} | {s["primitive"] for s in run.plan["motion"]}, {}, 0.02)
     return fig
@@ -487,8 +493,8 @@ def twin(run: RunFolder):
             ax.set_xlabel("end-point error x (cm)")
             ax.set_ylabel("end-point error y (cm)")
             rate = trials.get("success_rate")
-            ax.set_title(f"Twin trials: end points around the goal"
-                         f"{'' if rate is None else f' (success {100 * float(rate):.0f} %)'}", loc="left")
+            _axtitle(ax, f"Twin trials: end points around the goal"
+                         f"{'' if rate is None else f' (success {100 * float(rate):.0f} %)'}")
             ax.legend(frameon=False, fontsize=8)
         else:
             names = list(per_call)
@@ -503,7 +509,7 @@ def twin(run: RunFolder):
             ax.set_xticks(x, [n.replace("_", " ") for n in names])
             ax.set_ylabel("forward per call (mm)")
             ax2.set_ylabel("yaw per call (deg)")
-            ax.set_title("Twin: displacement and yaw per gait call", loc="left")
+            _axtitle(ax, "Twin: displacement and yaw per gait call")
     return fig
 
 
