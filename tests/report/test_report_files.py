@@ -17,7 +17,7 @@ from PIL import Image
 
 from gridwalk.cli import main
 
-from conftest import add_firmware_outputs
+from reporthelpers import add_firmware_outputs, add_twin_outputs
 from samples import PAPER, PAPER_ROUTE
 
 # Pixel sizes of the paper run's figures (fixed layouts in gridwalk/report/figures.py, 100 dpi).
@@ -213,3 +213,13 @@ def test_a_calibration_run_has_a_report_without_a_map(tmp_path):
     assert sorted(p.name for p in (out / "report").iterdir()) == ["plan.png", "report.html"]
     text = (out / "report" / "report.html").read_text()
     assert "What to measure" in text and "calibrate fit" in text
+
+
+def test_the_twin_figure_and_section_from_twin_json(paper_copy):
+    add_twin_outputs(paper_copy)
+    assert main(["report", str(paper_copy), "--quiet"]) == 0
+    assert_not_blank((paper_copy / "report" / "twin.png").read_bytes(), "twin.png")
+    text = (paper_copy / "report" / "report.html").read_text()
+    doc = json.loads((paper_copy / "twin" / "twin.json").read_text())
+    rate = f"{100 * doc['trials']['success_rate']:.0f} %"
+    assert f"<b>{rate}</b><span>twin trials reaching the goal" in text and "30 randomised trials" in text

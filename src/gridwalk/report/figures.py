@@ -468,52 +468,83 @@ def firmware(run: RunFolder):
 
 # ------------------------------------------------------------------------------------------------ twin
 
+def _stat(v, key):
+    """(mean, std) of a per-call figure in either of twin.json's forms: {"forward_mm": m, "forward_mm_std": s}
+    (the nominal run) or {"dx_mm": {"mean": m, "std": s}} (over the trials)."""
+    alias = {"forward_mm": "dx_mm", "lateral_mm": "dy_mm", "yaw_deg": "yaw_deg"}[key]
+    if isinstance(v.get(alias), dict):
+        return float(v[alias]["mean"]), float(v[alias]["std"])
+    return float(v.get(key, 0.0)), float(v.get(f"{key}_std", 0.0))
+
+
 def twin(run: RunFolder):
-    """Trial end points and per-call figures from twin/twin.json (issue G's twin), when it has them."""
+    """The MuJoCo twin (twin/twin.json of `gridwalk twin`): where the walk ends around the goal cell (every
+    randomised trial, or the one nominal run) and what one gait call does, mean ± std."""
     Figure = _mpl()
     tw = run.twin or {}
-    trials = tw.get("trials") or {}
-    ends = np.asarray(trials.get("end_points_cm") or trials.get("end_points") or [], dtype=float).reshape(-1, 2)
-    per_call = tw.get("per_call") or {}
-    panels = (["scatter"] if len(ends) else []) + (["calls"] if per_call else [])
-    if not panels:
+    trials = tw.get("trials") if isinstance(tw.get("trials"), dict) else None
+    goal = tw.get("goal_xy_mm")
+    if trials and trials.get("end_points_cm"):
+        ends = np.asarray(trials["end_points_cm"], dtype=float).reshape(-1, 2)
+        reached = np.asarray(trials.get("reached") or [True] * len(ends), dtype=bool)[: len(ends)]
+    elif tw.get("end_xy_mm") and goal:
+        ends = (np.asarray(tw["end_xy_mm"], dtype=float)[:2] - np.asarray(goal, dtype=float)[:2]).reshape(1, 2) / 10
+        reached = np.array([bool(tw.get("reached_goal"))])
+    else:
+        ends, reached = np.empty((0, 2)), np.empty(0, dtype=bool)
+    per_call = {**(tw.get("per_call") or {}), **((trials or {}).get("per_call") or {})}  # trials' when they have it
+    if not len(ends) and not per_call:
         return None
-    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
-    for ax, p in zip(axes, panels):
-        if p == "scatter":
-            reached = np.asarray(trials.get("reached") or [True] * len(ends), dtype=bool)[: len(ends)]
-            ax.scatter(ends[reached, 0], ends[reached, 1], s=18, color=GREEN, label="reached the goal cell")
-            ax.scatter(ends[~reached, 0], ends[~reached, 1], s=22, marker="x", color=VERMILION, label="missed")
-            ax.scatter([0], [0], s=160, marker="*", color=YELLOW, edgecolor=BLACK, zorder=5,
-                       label="goal cell centre")
-            half = float(tw.get("cell_cm", trials.get("cell_cm", 45.5))) / 2
-            ax.add_patch(_rect(-half, -half, 2 * half, 2 * half))
-            ax.set_aspect("equal")
-            ax.set_xlabel("end-point error x (cm)")
-            ax.set_ylabel("end-point error y (cm)")
-            rate = trials.get("success_rate")
-            _axtitle(ax, f"Twin trials: end points around the goal"
-                         f"{'' if rate is None else f' (success {100 * float(rate):.0f} %)'}")
-            ax.legend(frameon=False, fontsize=8)
-        else:
-            names = list(per_call)
-            vals = [per_call[n] for n in names]
-            disp = [float(v.get("forward_mm", v.get("displacement_mm", 0.0)) if isinstance(v, dict) else 0.0)
-                    for v in vals]
-            yaw = [float(v.get("yaw_deg", 0.0)) if isinstance(v, dict) else 0.0 for v in vals]
-            x = np.arange(len(names))
-            ax.bar(x - 0.2, disp, width=0.4, color=BLUE, label="forward (mm)")
-            ax2 = ax.twinx()
-            ax2.bar(x + 0.2, yaw, width=0.4, color=ORANGE, label="yaw (deg)")
-            ax.set_xticks(x, [n.replace("_", " ") for n in names])
-            ax.set_ylabel("forward per call (mm)")
-            ax2.set_ylabel("yaw per call (deg)")
-            _axtitle(ax, "Twin: displacement and yaw per gait call")
+    W, B, H, top = 11.0, 0.75, 3.6, 1.15
+    fig = Figure(figsize=(W, B + H + top))
+    n = f"{trials['n']} randomised trials (seed {trials.get('seed')})" if trials else "the nominal run"
+    _title(fig, "Digital twin: the plan walked in MuJoCo before the robot walks it",
+           f"{n}, {tw.get('driver', 'python')} driver; gridwalk twin RUN_DIR")
+    x = 0.9
+    if len(ends):
+        ax = _box(fig, x, B, H, H)
+        half = float(tw.get("cell_cm", 45.5)) / 2
+        from matplotlib.patches import Ellipse, Rectangle
+
+        ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=True, fc="#f4f4f4", ec=BLACK, ls="--",
+                               lw=1.0, label="the goal cell"))
+        ax.scatter(ends[reached, 0], ends[reached, 1], s=22, color=GREEN, zorder=4,
+                   label=f"reached the goal cell ({int(reached.sum())})")
+        ax.scatter(ends[~reached, 0], ends[~reached, 1], s=30, marker="x", color=VERMILION, zorder=4,
+                   label=f"missed ({int((~reached).sum())})")
+        ell = (trials or {}).get("end_point")
+        if ell and goal:
+            cx, cy = (np.asarray(ell["mean_mm"], dtype=float) - np.asarray(goal, dtype=float)[:2]) / 10
+            a, b = (2 * float(v) / 10 for v in ell["semi_axes_mm"])
+            ax.add_patch(Ellipse((cx, cy), a, b, angle=float(ell["angle_deg"]), fill=False, ec=BLUE, lw=1.8,
+                                 zorder=5, label="90 % of end points"))
+        ax.scatter([0], [0], s=120, marker="*", color=YELLOW, edgecolor=BLACK, zorder=6, label="goal centre")
+        lim = max(half * 1.6, float(np.abs(ends).max()) * 1.15 if len(ends) else 0.0)
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x: along the columns (cm)")
+        ax.set_ylabel("y: towards the top row (cm)")
+        rate = (trials or {}).get("success_rate")
+        _axtitle(ax, "where the walk ends, around the goal" +
+                 (f"\n{100 * float(rate):.0f} % of the trials reach the goal cell" if rate is not None
+                  else f"\noutcome: {tw.get('outcome', '?').replace('_', ' ')}"))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, fontsize=8.5)
+        x += H + 2.6
+    if per_call:
+        names = [p for p in PRIM_COLOUR if p in per_call]
+        stats = {k: [_stat(per_call[p], k) for p in names] for k in ("forward_mm", "yaw_deg")}
+        w = (W - x - 0.3 - 1.0) / 2
+        for i, (k, label) in enumerate((("forward_mm", "forward per call (mm)"), ("yaw_deg", "yaw per call (°, + left)"))):
+            ax = _box(fig, x + i * (w + 1.0), B, w, H)
+            mean = [m for m, _ in stats[k]]
+            std = [sd for _, sd in stats[k]]
+            ax.bar(range(len(names)), mean, yerr=std, capsize=4, color=[PRIM_COLOUR[p] for p in names])
+            ax.axhline(0, color=BLACK, lw=0.8)
+            ax.set_xticks(range(len(names)), [p.replace("turn_", "turn ") for p in names], fontsize=8.5,
+                          rotation=20)
+            ax.set_ylabel(label)
+            ax.grid(axis="y", alpha=0.3)
+            if i == 0:
+                _axtitle(ax, "one gait call, mean ± std")
     return fig
-
-
-def _rect(x, y, w, h):
-    from matplotlib.patches import Rectangle
-
-    return Rectangle((x, y), w, h, fill=False, ec=BLACK, ls="--", lw=1.2, label="goal cell")

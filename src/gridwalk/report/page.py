@@ -173,6 +173,26 @@ def _firmware(run: RunFolder) -> str:
     return "".join(parts)
 
 
+def _twin(run: RunFolder) -> str:
+    tw = run.twin
+    if not tw:
+        return ""
+    facts = [f"outcome of the nominal run: <b>{esc(str(tw.get('outcome', '?')).replace('_', ' '))}</b>"
+             + (f", {float(tw['end_error_cm']):.1f} cm from the goal cell's centre" if tw.get("end_error_cm") is not None
+                else "")]
+    faults = tw.get("faults") or {}
+    named = [k for k, v in faults.items() if v] if isinstance(faults, dict) else [str(f) for f in faults]
+    facts.append("structural faults: " + (esc(", ".join(n.replace("_", " ") for n in named)) if named else "none"))
+    trials = tw.get("trials") if isinstance(tw.get("trials"), dict) else None
+    if trials:
+        outcomes = ", ".join(f"{esc(k.replace('_', ' '))} {v}" for k, v in (trials.get("outcomes") or {}).items() if v)
+        facts.append(f"{esc(trials.get('n'))} randomised trials: {100 * float(trials.get('success_rate', 0)):.0f} % "
+                     f"reach the goal ({outcomes})")
+    if tw.get("simulated_seconds") is not None and tw.get("wall_seconds") is not None:
+        facts.append(f"{float(tw['simulated_seconds']):.0f} s simulated in {float(tw['wall_seconds']):.0f} s")
+    return "<h2>Twin</h2><ul>" + "".join(f"<li>{f}</li>" for f in facts) + "</ul>"
+
+
 def _next_steps(run: RunFolder) -> str:
     folder = esc(run.path)
     todo = []
@@ -277,6 +297,7 @@ def render(run: RunFolder, drawn, others) -> str:
 {_plan_table(run)}
 {learning}
 {f"<h2>Firmware</h2>{fw}" if fw else ""}
+{_twin(run)}
 <h2>Config</h2>
 {_config_table(run)}
 {_next_steps(run)}

@@ -1,0 +1,57 @@
+"""Helpers of the report tests (importable by name, unlike a conftest module): the files later stages leave in
+a run folder, in those stages' formats, with made-up or the paper's numbers."""
+import json
+from pathlib import Path
+
+
+def add_firmware_outputs(run: Path) -> None:
+    """What `gridwalk firmware build` and `sim` leave in a run folder, in their formats (firmware.py), with the
+    numbers of the paper plan; the real build and simulation are tested in tests/firmware."""
+    plan = json.loads((run / "plan.json").read_text())
+    fw = run / "firmware"
+    (fw / "sim").mkdir(parents=True)
+    from gridwalk.firmware import toolchain
+
+    (fw / "size.json").write_text(json.dumps({"flash_bytes": 13622, "sram_static_bytes": 382, "start_delay_ms": 3000,
+                                              "flash_usable": int(toolchain("FLASH_USABLE")),
+                                              "sram": int(toolchain("SRAM"))}))
+    t, lines = 103.78, [{"t_ms": 2.706, "text": "ready"}]
+    n = len(plan["motion"])
+    for i, st in enumerate(plan["motion"], 1):
+        lines.append({"t_ms": t, "text": f"step {i}/{n} {st['primitive']} x{st['count']}"})
+        t += 1000.0 * st["count"] * plan["gait_seconds"][st["primitive"]]
+    lines.append({"t_ms": t, "text": "done"})
+    (fw / "sim" / "summary.json").write_text(json.dumps({"end": "done", "sim_ms": t, "wall_s": 20.0,
+                                                         "speed_vs_real_time": 17.0, "lines": lines}))
+    (fw / "sim" / "check.json").write_text(json.dumps({"summary": {"end": "done"}, "check": {
+        "poses": 17146, "expected_poses": 17146, "max_count_diff": 0, "log_ends_done": True}}))
+
+
+def add_twin_outputs(run: Path, trials: int = 30) -> None:
+    """twin/twin.json as `gridwalk twin RUN_DIR --trials N` writes it (issue G's format: sim/cli.py), with
+    made-up numbers; the twin itself is tested in tests/sim."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    goal = [1592.5, 227.5]
+    ends = rng.normal([6.0, -4.0], [9.0, 7.0], size=(trials, 2))  # cm from the goal cell's centre
+    reached = (np.abs(ends) < 22.75).all(axis=1)
+    per_call = {"forward": {"calls": 54, "forward_mm": 48.1, "forward_mm_std": 3.2, "lateral_mm": 1.1,
+                            "lateral_mm_std": 0.8, "yaw_deg": 0.2, "yaw_deg_std": 0.4},
+                "turn_left": {"calls": 20, "forward_mm": 0.5, "forward_mm_std": 0.4, "lateral_mm": 0.1,
+                              "lateral_mm_std": 0.2, "yaw_deg": 9.4, "yaw_deg_std": 0.6},
+                "turn_right": {"calls": 9, "forward_mm": 0.4, "forward_mm_std": 0.3, "lateral_mm": -0.1,
+                               "lateral_mm_std": 0.2, "yaw_deg": -9.6, "yaw_deg_std": 0.5}}
+    doc = {"driver": "python", "cell_cm": 45.5, "outcome": "reached_goal", "reached_goal": True,
+           "end_error_cm": 4.2, "end_xy_mm": [1630.0, 200.0], "goal_xy_mm": goal, "per_call": per_call,
+           "faults": {}, "trials": {
+               "n": trials, "seed": 0, "success_rate": float(reached.mean()),
+               "outcomes": {"reached_goal": int(reached.sum()), "missed_goal": int((~reached).sum())},
+               "end_point": {"mean_mm": [goal[0] + 10 * ends[:, 0].mean(), goal[1] + 10 * ends[:, 1].mean()],
+                             "semi_axes_mm": [193.0, 150.0], "angle_deg": 5.0},
+               "end_points_cm": ends.round(2).tolist(), "reached": reached.tolist(),
+               "per_call": {"forward": {"calls": 1620, "dx_mm": {"mean": 48.0, "std": 4.1},
+                                        "dy_mm": {"mean": 1.0, "std": 1.2}, "yaw_deg": {"mean": 0.2, "std": 0.5}}}},
+           "simulated_seconds": 10290.0, "wall_seconds": 55.0}
+    (run / "twin").mkdir(exist_ok=True)
+    (run / "twin" / "twin.json").write_text(json.dumps(doc))
