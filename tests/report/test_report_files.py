@@ -223,3 +223,27 @@ def test_the_twin_figure_and_section_from_twin_json(paper_copy):
     doc = json.loads((paper_copy / "twin" / "twin.json").read_text())
     rate = f"{100 * doc['trials']['success_rate']:.0f} %"
     assert f"<b>{rate}</b><span>twin trials reaching the goal" in text and "30 randomised trials" in text
+
+
+# Trials in the paper's form: too few calls fall short, too many overshoot; 9 reaches every time.
+TRIALS = "multiplier,trial,reached,error_cm\n" + "".join(
+    f"{m},{t},{'yes' if abs(e) < 22.75 else 'no'},{e}\n"
+    for m, errs in {5: [-70, -66, -72, -69, -71], 6: [-50, -47, -52, -44, -49], 7: [-31, -24, -28, -20, -26],
+                    8: [-12, -9, -15, -25, -11], 9: [2, -1, 3, 0, -2], 10: [14, 23, 11, 26, 18]}.items()
+    for t, e in enumerate(errs, 1))
+
+
+def test_real_trials_are_drawn_as_fig6_and_kept_for_redraws(paper_copy, tmp_path, capsys):
+    (tmp_path / "trials.csv").write_text(TRIALS)
+    assert main(["report", str(paper_copy), "--trials", str(tmp_path / "trials.csv"), "--quiet"]) == 0
+    report = paper_copy / "report"
+    assert_not_blank((report / "trials.png").read_bytes(), "trials.png")
+    assert (report / "trials.csv").read_text() == TRIALS
+    assert main(["report", str(paper_copy), "--quiet"]) == 0  # the kept table is drawn again
+    assert (report / "trials.png").is_file()
+    before = {p.name: p.read_bytes() for p in report.iterdir()}
+    (tmp_path / "bad.csv").write_text("multiplier,trial,reached\n9,1,maybe\n")
+    assert main(["report", str(paper_copy), "--trials", str(tmp_path / "bad.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: trials") and "line 2" in err and err.count("\n") == 1
+    assert {p.name: p.read_bytes() for p in report.iterdir()} == before

@@ -31,6 +31,10 @@ FIGURES = {
     "twin": (figures.twin, lambda r: r.twin is not None,
              "The MuJoCo twin (`gridwalk twin`): where randomised trials end around the goal cell and what "
              "one gait call does."),
+    "trials": (figures.trials, lambda r: r.trials_summary is not None,
+               "Real trials (`gridwalk report RUN_DIR --trials FILE.csv`, kept in report/trials.csv): success "
+               "peaks where the robot neither falls short nor overshoots, so each multiplier gets its own exact "
+               "interval rather than one monotone curve."),
 }
 MAX_EMBED_BYTES = 20_000_000  # a picture another stage drew is embedded only up to this size
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -82,14 +86,15 @@ def available() -> bool:
 NOT_AVAILABLE = "matplotlib is not installed (pip install 'gridwalk[report]')"
 
 
-def write(run_dir: str | Path) -> Written:
-    """RUN_DIR/report/: one PNG per figure the run has data for, and report.html that embeds them all."""
+def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float | None = None) -> Written:
+    """RUN_DIR/report/: one PNG per figure the run has data for, and report.html that embeds them all.
+    trials: a CSV of real trials in the paper's form (see gridwalk.calibrate.trials), drawn as Fig. 6."""
     from gridwalk.report.page import render
 
     t0 = time.perf_counter()
     if not available():
         raise UserError(f"report: {NOT_AVAILABLE}")
-    run = load(run_dir)
+    run = load(run_dir, trials, cell_cm)
     drawn: list[tuple[str, str, bytes, str]] = []  # (file, title, png, caption)
     for name, (draw, have, caption) in FIGURES.items():
         if have(run):
@@ -100,5 +105,7 @@ def write(run_dir: str | Path) -> Written:
     with atomic_dir(Path(run_dir) / "report") as tmp:
         for file, _, data, _ in drawn:
             (tmp / file).write_bytes(data)
+        if run.trials_csv is not None:
+            (tmp / "trials.csv").write_text(run.trials_csv, encoding="utf-8")
         (tmp / "report.html").write_text(render(run, drawn, others), encoding="utf-8")
     return Written(Path(run_dir) / "report", tuple(f for f, *_ in drawn), time.perf_counter() - t0)

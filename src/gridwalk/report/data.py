@@ -29,6 +29,8 @@ class RunFolder:
     twin: dict | None = None  # twin/twin.json (gridwalk twin)
     calibration: dict[str, dict] = field(default_factory=dict)  # calibration/*.json by file stem
     pictures: list[tuple[str, Path]] = field(default_factory=list)  # PNGs other stages drew: (title, path)
+    trials_summary: dict | None = None  # real trials (`gridwalk report --trials FILE`), calibrate.trials.summarise
+    trials_csv: str | None = None  # the table they came from, kept in report/trials.csv
 
     @property
     def kind(self) -> str:
@@ -74,7 +76,9 @@ def read_training(path: Path) -> dict[str, np.ndarray]:
     return {n: cols[n] for n in TRAINING_FIELDS}
 
 
-def load(run_dir: str | Path) -> RunFolder:
+def load(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float | None = None) -> RunFolder:
+    """trials: a table of real trials (multiplier, trial, reached[, error_cm]); without it, the one a previous
+    `gridwalk report --trials` kept in report/trials.csv."""
     d = Path(run_dir)
     if not d.is_dir():
         raise UserError(f"run folder {run_dir}: not a folder")
@@ -112,6 +116,14 @@ def load(run_dir: str | Path) -> RunFolder:
     run.twin = _json(d / "twin" / "twin.json", f"{d / 'twin' / 'twin.json'}")
     if (d / "twin" / "trajectory.png").is_file():
         run.pictures.append(("Digital twin: the simulated walk (gridwalk twin)", d / "twin" / "trajectory.png"))
+    kept = d / "report" / "trials.csv"
+    source = Path(trials) if trials is not None else (kept if kept.is_file() else None)
+    if source is not None:
+        from gridwalk.calibrate.trials import read_trials, summarise
+
+        cell = cell_cm if cell_cm is not None else float(plan.get("cell_mm") or 455.0) / 10
+        run.trials_summary = summarise(read_trials(str(source)), cell_cm=cell)
+        run.trials_csv = read_text(source, f"trials {source}")
     cal = d / "calibration"
     if cal.is_dir():
         for p in sorted(cal.glob("*.json")):

@@ -548,3 +548,48 @@ def twin(run: RunFolder):
             if i == 0:
                 _axtitle(ax, "one gait call, mean ± std")
     return fig
+
+
+# ------------------------------------------------------------------------------------------------ trials
+
+def trials(run: RunFolder):
+    """Real trials in the paper's form (Fig. 6): success per forward multiplier with exact 95 % intervals, the
+    distance model's prediction and the recommended multiplier (gridwalk.calibrate.trials.summarise)."""
+    Figure = _mpl()
+    s = run.trials_summary
+    rows = s["multipliers"]
+    W, B, H, top = 10.0, 0.75, 3.3, 1.05
+    fig = Figure(figsize=(W, B + H + top))
+    _title(fig, "Trials on the floor: how often each forward multiplier reached the goal (the paper's Fig. 6)",
+           f"bars: share of trials that reached the goal; whiskers: exact {100 * s['level']:.0f} % binomial "
+           f"interval; {s['cell_cm']:g} cm cells")
+    ax = _box(fig, 0.85, B, W - 0.85 - 2.6, H)
+    m = np.array([r["multiplier"] for r in rows])
+    rate = np.array([r["rate"] for r in rows])
+    lo = np.array([r["interval"][0] for r in rows])
+    hi = np.array([r["interval"][1] for r in rows])
+    best = s["recommended"]
+    colours = [GREEN if x == best else SKY for x in m]
+    ax.bar(m, rate, width=0.65, color=colours, edgecolor=[BLACK if x == best else "none" for x in m], lw=1.5,
+           label="observed share reached")
+    ax.errorbar(m, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor=BLACK, capsize=4, lw=1.2,
+                label=f"{100 * s['level']:.0f} % interval")
+    for x, r in zip(m, rows):
+        ax.text(x, 1.04, f"{r['reached']}/{r['trials']}", ha="center", va="bottom", fontsize=8.5)
+    d = s.get("distance_model")
+    if d:
+        xs = sorted(int(k) for k in d["success"])
+        ax.plot(xs, [d["success"][str(k)] for k in xs], color=VERMILION, marker="o", lw=1.8,
+                label="distance model:\nP(error < half a cell)")
+        m_all = sorted(set(m.tolist()) | set(xs))
+    else:
+        m_all = m.tolist()
+    ax.set_xticks(m_all)
+    ax.set_ylim(0, 1.15)
+    ax.set_xlabel("forward multiplier (forward-creep calls per cell)")
+    ax.set_ylabel("share of trials reaching the goal")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, fontsize=8.5)
+    ax.text(1.02, 0.35, f"recommended: {best}\n(the highest lower\nend of its interval)", transform=ax.transAxes,
+            ha="left", va="top", fontsize=9, color=BLACK)
+    return fig
