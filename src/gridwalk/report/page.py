@@ -241,6 +241,22 @@ def _cards(run: RunFolder) -> list[str]:
     return cards
 
 
+def _calibrated(plan: dict) -> str:
+    """What a calibrated profile's measured per-call figures say about this plan (`gridwalk calibrate fit`)."""
+    pc, end = plan.get("per_call"), plan.get("predicted_end_point_error")
+    if not isinstance(pc, dict):
+        return ('<p class="note">The robot profile is not calibrated: the plan uses its nominal calls. '
+                '<code>gridwalk calibrate plan</code> and <code>calibrate fit</code> measure them on your floor.</p>')
+    text = (f"<p>Calibrated profile: one forward call moves {float(pc['forward_mm']):.1f} mm, one turn "
+            f"{float(pc['left_deg']):.2f}° left or {float(pc['right_deg']):.2f}° right; counts "
+            f"{esc(plan.get('counts'))}, cells of {float(plan.get('cell_mm', 0)) / 10:g} cm.")
+    if isinstance(end, dict):
+        text += (f" Dead reckoning predicts the robot stops {float(end['cm']):.1f} cm from the goal cell's centre "
+                 f"(heading off by {float(end['heading_deg']):.1f}°; worst cell on the way "
+                 f"{float(end['worst_cell_cm']):.1f} cm).")
+    return text + "</p>"
+
+
 def _calibration(run: RunFolder) -> str:
     cal = run.plan.get("calibration") or {}
     items = "".join(f"<li>{esc(m)}</li>" for m in cal.get("measure", []))
@@ -268,7 +284,8 @@ def render(run: RunFolder, drawn, others) -> str:
         middle = f"<h2>Route</h2>\n{_route_table(run)}"
         plan_intro = (f"<p>{len(plan['motion'])} steps in {esc(plan.get('motion_mode', 'heading'))} mode; forward "
                       f"multiplier {esc(plan.get('forward_multiplier'))} calls per cell, turn calls per 90°: "
-                      f"{esc(turns.get('left'))} left, {esc(turns.get('right'))} right (from the robot profile).</p>")
+                      f"{esc(turns.get('left'))} left, {esc(turns.get('right'))} right (from the robot profile).</p>"
+                      + _calibrated(plan))
         learning = f"<h2>Learning</h2>\n{_learning(run)}"
     else:
         head = f'<p class="sub">A {esc(run.kind)} run: a plan without a map route.</p>'
