@@ -30,6 +30,7 @@ def work(tmp_path, monkeypatch):
     return tmp_path
 
 
+@pytest.mark.report
 def test_run_writes_every_output(work, capsys):
     assert main(["run", "--map", "paper.txt", "--out", "out"]) == 0
     files = sorted(p.name for p in (work / "out").iterdir())

@@ -88,6 +88,22 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
              "robot.toml"]
 
 
+def _start_painter(args):
+    """The report's helper process, started as soon as the input is known to be good, so that it imports
+    matplotlib on the other core while this one learns (gridwalk.report.painter); None with --no-report or
+    without matplotlib."""
+    if args.no_report or os.environ.get("GRIDWALK_NO_REPORT", "") not in ("", "0"):
+        return None
+    from gridwalk.report import available
+    from gridwalk.report.build import NOT_AVAILABLE
+    from gridwalk.report.painter import Painter
+
+    if not available():
+        print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+        return None
+    return Painter.start()
+
+
 def cmd_run(args) -> int:
     from gridwalk.config import resolve
     from gridwalk.grid import read_map
@@ -97,17 +113,8 @@ def cmd_run(args) -> int:
     cfg = resolve(args.config, _overrides(args))
     out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
     check_out_dir(out)
-    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
-    painter = None
-    if not args.no_report:
-        from gridwalk.report import available
-        from gridwalk.report.build import NOT_AVAILABLE
-        from gridwalk.report.painter import Painter
-
-        if available():
-            painter = Painter.start()  # imports matplotlib on the other core while this one learns
-        else:
-            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    rows = read_map(cfg.map)  # bad input fails here, before the report's helper is started
+    painter = _start_painter(args)
     try:
         from gridwalk import pipeline
 
@@ -208,7 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, report/ ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
-    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--no-report", action="store_true",
+                     help="do not draw RUN_DIR/report/ (figures, report.html); GRIDWALK_NO_REPORT=1 makes it the default")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 

@@ -1,7 +1,8 @@
 """The report of `gridwalk run`, drawn by a helper process that imports matplotlib while the run learns.
 
 Importing matplotlib costs about 0.4 s, as much as the whole paper-map run; a helper started before learning
-pays it on the machine's other core, then draws the moment the run folder is in place. The helper is this
+pays it on the machine's other core, then draws the moment the run folder is in place (a process that has
+matplotlib loaded already draws itself). The helper is this
 module run as `python -m gridwalk.report.painter`: it reads one line (the run folder) on stdin, draws with
 gridwalk.report.write, and answers one JSON line. If it cannot start or dies without an answer, the report is
 drawn in this process instead, so a broken helper costs time, never the report; errors of the drawing itself
@@ -25,6 +26,8 @@ class Painter:
 
     @classmethod
     def start(cls) -> "Painter":
+        if "matplotlib" in sys.modules:  # already paid for in this process (a notebook, a test session)
+            return cls(None)
         try:
             proc = subprocess.Popen([sys.executable, "-m", "gridwalk.report.painter"], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, stderr=None if os.environ.get("GRIDWALK_DEBUG")
