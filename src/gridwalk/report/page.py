@@ -126,7 +126,7 @@ def _plan_table(run: RunFolder) -> str:
 def _config_table(run: RunFolder) -> str:
     if not run.config:
         return '<p class="note">No config.toml in this run folder.</p>'
-    rows = [(k, v) for k, v in run.config.items()]
+    rows = [(k, str(v).lower() if isinstance(v, bool) else v) for k, v in run.config.items()]  # as TOML says it
     return (f'<div class="scroll">{_table(("setting", "value"), rows)}</div>'
             f'<p class="note">The run folder\'s <code>config.toml</code>: <code>gridwalk run config.toml --out '
             f'DIR</code> reproduces this run.</p>')
