@@ -5,6 +5,8 @@
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -17,10 +19,17 @@ MAP = ROOT / "examples" / "maps" / "paper_4x4.txt"
 EXE = Path(sys.executable).with_name("gridwalk")
 
 
+CPU: list[float] = []  # CPU seconds (user + sys) of the last call, its helper process included
+
+
 def timed(args: list[str]) -> float:
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([str(EXE), *args], check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return wall
 
 
 def open_map(path: Path, n: int) -> None:
@@ -29,7 +38,9 @@ def open_map(path: Path, n: int) -> None:
 
 
 def median(xs: list[float]) -> str:
-    return f"median {statistics.median(xs):.2f} s (min {min(xs):.2f}, max {max(xs):.2f}, n={len(xs)})"
+    cpu = CPU[-len(xs):]
+    return (f"median {statistics.median(xs):.2f} s (min {min(xs):.2f}, max {max(xs):.2f}, n={len(xs)}); "
+            f"CPU {statistics.median(cpu):.2f} s")
 
 
 def main() -> None:
@@ -37,6 +48,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--no-1024", action="store_true", help="skip the 1024 x 1024 map (about a minute)")
     args = ap.parse_args()
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
         timed(["run", "--map", str(MAP), "--out", str(t / "warm")])  # numba cache and page cache warm
