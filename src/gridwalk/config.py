@@ -45,7 +45,8 @@ class Int:
         if isinstance(v, bool) or not isinstance(v, int):
             raise UserError(f"{name}: {v!r} is not a whole number")
         if v < self.lo or (self.hi is not None and v > self.hi):
-            raise UserError(f"{name}: {v} is out of range (want {self.lo}..{'' if self.hi is None else self.hi})")
+            shown = str(v) if len(str(v)) <= 40 else f"a {len(str(abs(v)))}-digit number"
+            raise UserError(f"{name}: {shown} is out of range (want {self.lo}..{'' if self.hi is None else self.hi})")
         return v
 
 
@@ -63,7 +64,7 @@ class Float:
             raise UserError(f"{name}: {v!r} is not a number")
         try:
             x = float(v)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an integer of hundreds of digits
             raise UserError(f"{name}: {v!r} is not a number") from None
         if not (x == x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo):
             raise UserError(f"{name}: {v!r} is out of range (want {'(' if self.lo_open else '['}{self.lo}, {self.hi}])")
@@ -158,7 +159,10 @@ def validate(cfg: RunConfig) -> RunConfig:
     """Check and normalise every field; raises UserError naming the field."""
     if cfg.map is None:
         raise UserError(f"no map given (use --map FILE, a built-in name {MAP_NAMES}, or `map =` in the config)")
-    return dataclasses.replace(cfg, **{f.name: f.metadata["check"](f.name, getattr(cfg, f.name)) for f in SETTINGS})
+    checked = dataclasses.replace(cfg, **{f.name: f.metadata["check"](f.name, getattr(cfg, f.name)) for f in SETTINGS})
+    if checked.eps_min > checked.eps_max:
+        raise UserError(f"eps_min: {checked.eps_min} is above eps_max {checked.eps_max} (want eps_min <= eps_max)")
+    return checked
 
 
 def load_toml(path: str) -> dict:

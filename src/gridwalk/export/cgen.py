@@ -8,6 +8,7 @@ once. Numbers are printed so they read back exactly: integers as they are, float
 
 from __future__ import annotations
 
+from gridwalk.export.cescape import c_escape
 from gridwalk.primitives import PRIMITIVES
 
 
@@ -66,6 +67,7 @@ PREAMBLE = _preamble()
 
 def c_file(name: str, guard: str, comment: str, body: str) -> str:
     """A generated header: `/* name: comment */`, include guard, the preamble, then body."""
-    lines = comment.rstrip("\n").split("\n")
+    # Each line through the one escape rule (gridwalk.export.cescape): no input text can end the comment.
+    lines = [c_escape(ln, "comment").rstrip(" ") for ln in comment.rstrip("\n").split("\n")]
     top = "/* " + f"{name}: {lines[0]}" + "".join(f"\n * {ln}".rstrip() for ln in lines[1:]) + "\n */\n"
     return (f"{top}#ifndef {guard}\n#define {guard}\n\n{PREAMBLE}\n{body.rstrip()}\n\n#endif /* {guard} */\n")

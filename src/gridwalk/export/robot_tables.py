@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from gridwalk.export.cgen import c_array as _arr
+from gridwalk.export.cescape import c_escape
 from gridwalk.export.cgen import c_file
 from gridwalk.export.cgen import c_float as _f
 from gridwalk.robot.gaits import GAIT_NAMES, all_gaits
@@ -69,7 +70,7 @@ def header_text(profile: RobotProfile) -> str:
     ms = np.concatenate([table[n].ms for n in names])
     first = np.cumsum([0] + [len(table[n].ms) for n in names])[:-1]
     out = []
-    out.append(f'#define GW_PROFILE_NAME "{profile.name}"')
+    out.append(f'#define GW_PROFILE_NAME {c_escape(profile.name, "string")}')
     out.append("#define GW_N_LEGS 4")
     out.append(f"#define GW_N_JOINTS {N_JOINTS}")
     out.append("")
@@ -122,7 +123,7 @@ def header_text(profile: RobotProfile) -> str:
     out.append("")
     out.append("/* Gait names, indexed by gait code. */")
     for i, n in enumerate(names):
-        out.append(f'static const char gw_gait_name_{i}[] GW_PROGMEM = "{n}";')
+        out.append(f'static const char gw_gait_name_{i}[] GW_PROGMEM = {c_escape(n, "string")};')
     out.append('static const char gw_gait_name_unknown[] GW_PROGMEM = "?";')
     out.append("static const char *const gw_gait_names[GW_GAIT_COUNT] GW_PROGMEM = "
                + _arr(range(len(names)), lambda i: f"gw_gait_name_{i}") + ";")
