@@ -14,7 +14,7 @@ from gridwalk.errors import UserError
 
 def register(subparsers) -> argparse.ArgumentParser:
     robot = subparsers.add_parser("robot", help="the robot profile: summary, gait poses, firmware tables")
-    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export}")
+    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export,status,do}")
     robot.set_defaults(func=_usage)
 
     show = sub.add_parser("show", help="a readable summary of a robot profile")
@@ -33,6 +33,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     export.add_argument("--out", required=True, help="output folder (replaced only if gridwalk wrote it)")
     export.add_argument("--force", action="store_true", help="replace --out even if it holds other files")
     export.set_defaults(func=cmd_export)
+
+    from gridwalk.link import cli as link_cli  # the robot on a serial port: status, line-mode commands
+
+    link_cli.register_robot(sub)
     return robot
 
 
@@ -50,7 +54,7 @@ def _positive(text: str) -> int:
 
 
 def _usage(args) -> int:
-    raise UserError("robot: choose a command: show, poses or export (see gridwalk robot --help)")
+    raise UserError("robot: choose a command: show, poses, export, status or do (see gridwalk robot --help)")
 
 
 def _load(path):
