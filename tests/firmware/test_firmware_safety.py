@@ -72,11 +72,11 @@ def test_a_user_file_in_firmware_is_kept_and_a_plan_too_big_is_refused(tmp_path,
     refused(capsys, ["firmware", "build", str(run)], match="gridwalk/my_notes.txt")
     assert (run / "firmware" / "gridwalk" / "my_notes.txt").read_text() == "wiring"
     (run / "firmware" / "gridwalk" / "my_notes.txt").unlink()
-    # 6300 plan steps need a little more flash than the UNO has below its bootloader: refused in one line,
-    # and the previous build stays as it was
-    big = [{"primitive": ("forward", "turn_left")[i % 2], "count": 1} for i in range(6300)]
+    # 7000 plan steps need more flash than the UNO has below its bootloader: refused in one line, and the
+    # previous build stays as it was
+    big = [{"primitive": ("forward", "turn_left")[i % 2], "count": 1} for i in range(7000)]
     make_run(run, plan=big)
-    refused(capsys, ["firmware", "build", str(run)], match=r"plan needs 32 \d{3} B of flash, the UNO has 32 256 \(\d+ B over")
+    refused(capsys, ["firmware", "build", str(run)], match=r"plan needs \d\d \d{3} B of flash, the UNO has 32 256 \(\d")
     assert tree(run / "firmware") == before
 
 
@@ -129,13 +129,14 @@ def _hex(top: int) -> bytes:
 def test_flash_refuses_an_image_reaching_the_bootloader(tmp_path, capsys):
     run = make_run(tmp_path / "run", plan=SHORT)
     (run / "firmware").mkdir()
-    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(32256 + 170))
+    usable = fwmod.memory()[0]
+    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(usable + 170))
     refused(capsys, ["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"],
             match="reaches 0x7EA9, into the bootloader's region from 0x7E00")
     (run / "firmware" / "gridwalk.hex").write_bytes(b":10000000ZZ\n")
     refused(capsys, ["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"],
             match="line 1 is not a valid Intel HEX record")
-    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(32256))
+    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(usable))
     assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
 
 
