@@ -9,13 +9,6 @@
 
 static_assert(GWL_MAX_PAYLOAD + GWL_FRAME_OVERHEAD <= 64, "a frame must fit the UNO's serial receive buffer");
 
-bool GwlParser::good_at(uint8_t k) const {
-  if (buf_[k] != GWL_SOF || k + 1 >= n_ || buf_[k + 1] > GWL_MAX_PAYLOAD) return false;
-  const uint8_t end = (uint8_t)(k + buf_[k + 1] + GWL_FRAME_OVERHEAD);
-  if (end > n_) return false;
-  return gwl_crc16(buf_ + k + 1, (uint8_t)(buf_[k + 1] + 3), GWL_CRC_INIT) == (uint16_t)((buf_[end - 2] << 8) | buf_[end - 1]);
-}
-
 uint8_t GwlParser::check() {
   // Called when buf_ starts with SOF. Drops a frame that cannot be right by its SOF byte only and
   // rescans from the next SOF, so a frame that follows a damaged one is still found.
@@ -25,17 +18,7 @@ uint8_t GwlParser::check() {
     bool bad_frame = L > GWL_MAX_PAYLOAD;
     if (!bad_frame) {
       const uint8_t need = (uint8_t)(L + GWL_FRAME_OVERHEAD);
-      if (n_ < need) {
-        // A damaged length can make a frame wait for bytes that belong to the next one (the host's
-        // retry): if a complete good frame starts at a later SOF, the first one was not a frame.
-        uint8_t k = 1;
-        while (k < n_ && !good_at(k)) k++;
-        if (k == n_) return GWL_HELD;
-        bad++;
-        memmove(buf_, buf_ + k, (uint8_t)(n_ - k));
-        n_ = (uint8_t)(n_ - k);
-        continue;
-      }
+      if (n_ < need) return GWL_HELD;  // (a damaged length that waits too long: the 100 ms stall resets it)
       const uint16_t crc = gwl_crc16(buf_ + 1, (uint8_t)(L + 3), GWL_CRC_INIT);
       if (crc == (uint16_t)((buf_[need - 2] << 8) | buf_[need - 1])) {
         seq = buf_[2];

@@ -26,7 +26,6 @@ class GwlParser {
 
  private:
   uint8_t check();
-  bool good_at(uint8_t k) const;
   uint8_t buf_[GWL_MAX_PAYLOAD + GWL_FRAME_OVERHEAD];
   uint8_t n_;
 };

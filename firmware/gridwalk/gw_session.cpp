@@ -154,13 +154,7 @@ void print_status() {
   Serial.print(pl.source == GWL_SRC_EEPROM ? F("eeprom") : F("flash"));
   Serial.print(F(" crc "));
   Serial.print(pl.crc, HEX);
-  Serial.print(F(", "));
-  Serial.print(pl.n_steps);
-  Serial.print(F(" steps, "));
-  Serial.print(done_calls);
-  Serial.print('/');
-  Serial.print(pl.total_calls);
-  Serial.println(F(" calls done"));
+  print_where(F(","));
 }
 
 float count_deg(uint16_t c) { return (float)((int16_t)c - GW_PWM_COUNT_0DEG) * 180.0f / (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG); }
@@ -410,8 +404,7 @@ void busy_error() { Serial.println(F("error: busy (walking: stop first)")); }
 bool gw_session_line(const char *ln) {
   auto_start = false;
   if (!strcmp(ln, "help")) {
-    Serial.println(F("help: status | start | stop (s) | pause | resume | f N | b N | l N | r N "
-                     "(N calls forward, back, left, right)"));
+    Serial.println(F("help: status start stop s pause resume f|b|l|r N (calls: forward back left right)"));
   } else if (!strcmp(ln, "status")) {
     print_status();
   } else if (!strcmp(ln, "stop") || !strcmp(ln, "s")) {

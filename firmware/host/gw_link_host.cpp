@@ -1,6 +1,7 @@
 // gridwalk: the link's frame parser and the EEPROM store on the host (g++), for the golden-vector tests.
 // Reads commands from stdin, one per line, and answers one line each:
 //   feed HEX                 bytes into the parser: "frame SEQ TYPE PAYLOADHEX" per frame found, then "ok"
+//   stall                    the 100 ms stall that makes the UNO give up a partial frame
 //   encode SEQ TYPE HEX      "HEX" of the encoded frame
 //   hash                     the robot tables hash computed over the compiled tables, and GW_TABLES_HASH
 //   boot                     gws_begin(): "boot ERR"
@@ -55,6 +56,9 @@ int main() {
         }
       }
       printf("ok %u\n", parser.bad);
+    } else if (!strcmp(line, "stall")) {
+      parser.reset();  // what the UNO does when a frame stalls for 100 ms
+      printf("ok\n");
     } else if (!strcmp(line, "encode")) {
       unsigned seq, type;
       char h[256] = "";

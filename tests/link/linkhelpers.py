@@ -28,6 +28,8 @@ def fast_profile_toml(path: Path) -> Path:
     for key, v in FAST.items():
         text, n = re.subn(rf"^({key}\s*=\s*(?:\{{\s*value\s*=\s*)?)\d+", rf"\g<1>{v}", text, flags=re.M)
         assert n == 1, f"{key} not found in the profile"
+    # servos 10x faster than an MG90S, so no move is lengthened to the speed limit (a test robot only)
+    text = re.sub(r"^max_speed_deg_s\s*=.*$", "max_speed_deg_s = 6000.0", text, count=1, flags=re.M)
     text = re.sub(r'^name\s*=.*$', 'name = "fast_test_quadruped"', text, count=1, flags=re.M)
     path.write_text(text)
     return path

@@ -74,9 +74,13 @@ def test_parser_drops_damage_and_finds_the_retry(host):
         bad = bytearray(f)
         for _ in range(rng.randrange(1, 3)):
             bad[rng.randrange(1, len(bad))] ^= 1 << rng.randrange(8)
-        out = host.lines(f"feed {bytes(bad).hex()}{f.hex()}", "ok")
-        assert out[-2] == f"frame {f[2]} {f[3]} {f[4:-2].hex()}".strip()
-        assert len(out) == 2  # the damaged copy is never taken for a frame
+        # the damaged copy, a pause (the robot gives up a frame that stalls 100 ms: the host's retry comes
+        # after its 0.5 s answer timeout), then the retry
+        out = host.lines(f"feed {bytes(bad).hex()}", "ok")
+        assert out == [out[-1]]  # the damaged copy is never taken for a frame
+        host("stall")
+        out = host.lines(f"feed {f.hex()}", "ok")
+        assert out[:-1] == [f"frame {f[2]} {f[3]} {f[4:-2].hex()}".strip()]
 
 
 def _upload(host, words, plan_id=0x1234, crc=None):

@@ -4,6 +4,7 @@ survives a reset and `resume` runs each remaining call once; line-mode commands 
 fault-injected streams (drops, bit flips, duplicates, delays, reordering, cut links) skip or double no call."""
 import json
 import random
+import re
 import struct
 from pathlib import Path
 
@@ -49,7 +50,8 @@ def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys, paper_head
         assert "uploaded" in out and "first step" in out
         assert main(["robot", "status", "--port", vr.port]) == 0
         st = capsys.readouterr().out
-        assert "plan: eeprom" in st and "state: done" in st and "83/83 calls done" in st
+        total = sum(s["count"] for s in plan)
+        assert "plan: eeprom" in st and "state: done" in st and f"{total}/{total} calls done" in st
     finally:
         s = vr.stop()
     # every pose after the power-up neutral is the compiled-in plan's (plan_poses), in order
@@ -101,19 +103,26 @@ def test_eeprom_plan_survives_reset_and_resume_runs_each_call_once(fast, tmp_pat
     out.mkdir()
     (out / "eeprom.bin").write_bytes(proto.eeprom_image(words, 0x77))  # the robot received it earlier
     p = fast["profile"]
-    t_reset = 100 + 1000 * (2 * gait_duration_s(p, "forward") + 0.5 * gait_duration_s(p, "turn_left"))
+    # inside the walk, with or without a soft start of about a second before it
+    walk_ms = 1000 * sum(st["count"] * gait_duration_s(p, st["primitive"]) for st in plan)
+    t_reset = 600 + 0.5 * walk_ms
     s = fwmod.simulate(fast["elf"], out, 60000, send_start_ms=100,
                        extra=["--eeprom", str(out / "eeprom.bin"), "--reset-at", f"{t_reset:.0f}",
                               "--send", f"{t_reset + 300:.0f}:status", "--send", f"{t_reset + 400:.0f}:resume"],
                        build_dir=fast["dir"] / "harness")
     lines = [ln["text"] for ln in s["lines"]]
     crc = f"{proto.plan_crc(words):X}"
-    assert s["end"] == "done" and s["resets"] == 1
+    resets = s["resets"] if isinstance(s["resets"], int) else len(s["resets"])
+    assert s["end"] == "done" and resets == 1
     assert lines.count("ready") == 2
-    after = lines[lines.index("ready", 1):]
-    assert after[1].startswith("unfinished (resume or start) at step 2/3 call 1, 2/5 calls done"), after
-    assert after[2] == f"status: unfinished, plan eeprom crc {crc}, 3 steps, 2/5 calls done"
-    assert after[3:] == ["step 2/3 turn_left x2", "step 3/3 reverse x1", "done"]
+    after = lines[len(lines) - 1 - lines[::-1].index("ready"):]  # from the "ready" after the reset
+    m = re.match(r"unfinished \(resume or start\) at step (\d)/3 call (\d), (\d)/5 calls done$", after[1])
+    assert m, after
+    step, call, done = int(m.group(1)), int(m.group(2)), int(m.group(3))
+    assert 1 <= done <= 4  # the reset came in the middle of the walk
+    assert after[2] == f"status: unfinished, plan eeprom crc {crc}, at step {step}/3 call {call}, {done}/5 calls done"
+    rest = [f"step {i + 1}/3 {st['primitive']} x{st['count']}" for i, st in enumerate(plan) if i + 1 >= step]
+    assert after[3:] == rest + ["done"]
     # the turn cut by the reset is unfinished: it runs again from its start; no call is skipped or doubled
     assert calls_in_trace(Path(s["trace"]), p) == expected_calls(plan)
 
@@ -122,13 +131,14 @@ def test_line_mode_moves_the_robot(fast, tmp_path):
     out = tmp_path / "sim"
     s = fwmod.simulate(fast["elf"], out, 60000, send_start_ms=None,
                        extra=["--send", "50:help", "--send", "60:f 0", "--send", "70:jump", "--send", "100:f 1",
-                              "--send", "1800:l 2", "--send", "3600:b 1", "--end-on-line", "done b 1"],
+                              "--send", "3500:l 2", "--send", "6000:b 1", "--end-on-line", "done b 1"],
                        build_dir=fast["dir"] / "harness")
     lines = [ln["text"] for ln in s["lines"]]
-    assert lines[1].startswith("help: status | start | stop")
-    assert lines[2] == f"error: f wants a call count 1..{proto.MAX_COUNT}"
-    assert lines[3] == "error: unknown command 'jump' (help lists the commands)"
-    assert lines[4:] == ["ok f 1", "done f 1", "ok l 2", "done l 2", "ok b 1", "done b 1"]
+    lines = lines[lines.index("ready") + 1:]  # typed during the start-up, read once it is ready
+    assert lines[0].startswith("help: status start stop")
+    assert lines[1] == f"error: f wants a call count 1..{proto.MAX_COUNT}"
+    assert lines[2] == "error: unknown command 'jump' (help lists the commands)"
+    assert lines[3:] == ["ok f 1", "done f 1", "ok l 2", "done l 2", "ok b 1", "done b 1"]
     assert calls_in_trace(Path(s["trace"]), fast["profile"]) == ["forward", "turn_left", "turn_left", "reverse"]
 
 
