@@ -138,7 +138,8 @@ def test_line_mode_moves_the_robot(fast, tmp_path):
     assert lines[0].startswith("help: status start stop")
     assert lines[1] == f"error: f wants a call count 1..{proto.MAX_COUNT}"
     assert lines[2] == "error: unknown command 'jump' (help lists the commands)"
-    assert lines[3:] == ["ok f 1", "done f 1", "ok l 2", "done l 2", "ok b 1", "done b 1"]
+    said = [ln for ln in lines[3:] if not ln.startswith("step ")]  # a motion may log its one step
+    assert said == ["ok f 1", "done f 1", "ok l 2", "done l 2", "ok b 1", "done b 1"]
     assert calls_in_trace(Path(s["trace"]), fast["profile"]) == ["forward", "turn_left", "turn_left", "reverse"]
 
 
