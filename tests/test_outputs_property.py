@@ -65,7 +65,7 @@ def _inside(rel: str, folder: Path, root: Path) -> bool:
     return folder == p or folder in p.parents
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(entry, max_size=10), st.sampled_from(["", "a", "out", "a/b"]), st.lists(command, min_size=1,
                                                                                            max_size=4))
 def test_no_command_loses_a_users_file(entries, map_dir, commands):

@@ -19,6 +19,7 @@ TOML_MAX_BYTES = 1 * MiB  # a robot profile or run config: a few kB in practice
 PLAN_MAX_BYTES = 256 * MiB  # plan.json of a run; a 4096 x 4096 map's is about 40 MB
 HEADER_MAX_BYTES = 16 * MiB  # dataArray.h
 HEX_MAX_BYTES = 1 * MiB  # an Intel HEX image of the UNO's 32 KB is about 90 kB
+INPUT_MAX_BYTES = 256 * MiB  # any other input (a run's CSV files for a report, ...)
 
 _KIND = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a directory"))
@@ -32,7 +33,7 @@ def _size(n: int) -> str:
     return f"{n / MiB:.1f} MiB" if n >= MiB else f"{n} B"
 
 
-def read_bytes(path: str | Path, what: str, missing_hint: str = "", limit: int = TOML_MAX_BYTES) -> bytes:
+def read_bytes(path: str | Path, what: str, missing_hint: str = "", limit: int = INPUT_MAX_BYTES) -> bytes:
     """The bytes of a regular file of at most `limit` bytes; anything else is a UserError naming `what`."""
     try:
         # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat of the open file then refuses it, and a
@@ -67,7 +68,7 @@ def read_bytes(path: str | Path, what: str, missing_hint: str = "", limit: int =
         os.close(fd)
 
 
-def read_text(path: str | Path, what: str, missing_hint: str = "", limit: int = TOML_MAX_BYTES) -> str:
+def read_text(path: str | Path, what: str, missing_hint: str = "", limit: int = INPUT_MAX_BYTES) -> str:
     """UTF-8 text of a file (a leading BOM dropped). `what` names the file in messages: "map x.txt"."""
     data = read_bytes(path, what, missing_hint, limit)
     try:

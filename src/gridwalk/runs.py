@@ -428,14 +428,3 @@ def _switch(tmp: Path, out: Path, force: bool, inputs, label: str) -> None:
     finally:
         os.close(holder_fd)
     shutil.rmtree(holder, ignore_errors=True)
-
-
-def write_file_atomic(path: Path, data: bytes) -> None:
-    """One file, complete or not at all (a temporary sibling renamed over it)."""
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise

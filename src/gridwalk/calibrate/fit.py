@@ -274,7 +274,7 @@ def check_out(profile_in: Path, out: Path) -> None:
         from gridwalk.files import read_bytes
 
         try:  # bounded and non-blocking: a FIFO or a device at --out is refused, not read forever
-            first = read_bytes(out, f"--out {out}").decode("utf-8", "replace").split("\n", 1)[0]
+            first = read_bytes(out, f"--out {out}", limit=1 << 20).decode("utf-8", "replace").split("\n", 1)[0]
         except UserError:
             first = ""
         if not first.startswith(MARK):

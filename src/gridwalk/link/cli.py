@@ -3,7 +3,6 @@ docs/protocol.md; the virtual robot (`gridwalk firmware sim RUN_DIR --pty`) is g
 
 from __future__ import annotations
 
-import json
 import math
 import random
 import sys
@@ -23,6 +22,7 @@ def _positive_float(name: str, v: float) -> float:
 
 def _run_plan(run_dir: str):
     from gridwalk import firmware as fwmod
+    from gridwalk.files import read_json
     from gridwalk.link import proto
     from gridwalk.link.tables import tables_hash
     from gridwalk.robot import load_profile
@@ -34,7 +34,7 @@ def _run_plan(run_dir: str):
     if not pj.is_file():
         raise UserError(f"run folder {run_dir}: no plan.json (make one with `gridwalk run ... --out {run_dir}`)")
     try:
-        plan = json.loads(pj.read_text())["motion"]
+        plan = read_json(pj, f"plan {pj}")["motion"]
         words = proto.plan_words(plan)
     except (ValueError, KeyError, TypeError) as e:
         raise UserError(f"{pj}: not a gridwalk motion plan ({e})") from None
