@@ -149,6 +149,19 @@ def test_user_file_inside_a_run_folder_is_kept(work, capsys):
     assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0  # a deleted file of gridwalk's is no loss
 
 
+def test_a_run_folder_is_only_replaced_by_a_run_folder(work, capsys):
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
+    with runs.atomic_dir(work / "r" / "report") as t:  # a subfolder is of the kind its name says
+        (t / "report.html").write_text("<html>")
+    assert runs.read_manifest(work / "r" / "report")["kind"] == "report"
+    before = tree(work)
+    refused(capsys, ["robot", "export", "--out", "r"], match="is a gridwalk run folder, not a robot-export folder")
+    refused(capsys, ["run", "--no-report", "--map", "paper.txt", "--out", "r/report"],
+            match="is a gridwalk report folder, not a run folder")
+    refused(capsys, ["batch", "paper.txt", "--out", "r"], match="not a batch folder")
+    assert tree(work) == before
+
+
 def test_empty_folder_is_replaced(work):
     (work / "r").mkdir()
     assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0

@@ -114,7 +114,7 @@ def cmd_run(args) -> int:
     cfg = resolve(args.config, _overrides(args))
     out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
     inputs = (cfg.map, cfg.profile, args.config)
-    check_out_dir(out, force=args.force, inputs=inputs)
+    check_out_dir(out, force=args.force, inputs=inputs, kind="run")
     rows = read_map(cfg.map)  # bad input fails here, before the report's helper is started
     painter = _start_painter(args)
     try:
@@ -176,7 +176,7 @@ def cmd_batch(args) -> int:
     base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
     out = Path(base.out or "runs/batch")
     inputs = (*args.maps, base.profile, args.config)
-    check_out_dir(str(out), force=args.force, inputs=inputs)
+    check_out_dir(str(out), force=args.force, inputs=inputs, kind="batch")
     rows: list = []
     console = _console(args.quiet)
     progress = None

@@ -106,7 +106,7 @@ def _protected(out: Path, label: str) -> None:
 
 
 def check_out_dir(out: str | Path, *, force: bool = False, inputs=(), label: str | None = None,
-                  _locked: bool = False) -> Path:
+                  kind: str | None = None, _locked: bool = False) -> Path:
     """Refuse, before any work is done, an output path that cannot become (or replace) a gridwalk folder.
     Returns the path. `inputs`: the command's input files (never inside a folder replaced by --force)."""
     p = Path(out)
@@ -127,7 +127,7 @@ def check_out_dir(out: str | Path, *, force: bool = False, inputs=(), label: str
         # Read under the parent's lock: another run may be switching this very folder.
         fd = None if _locked else _lock_parent(Path(os.path.abspath(p)).parent)
         try:
-            check_replaceable(p, force=force, inputs=inputs, label=label)
+            check_replaceable(p, force=force, inputs=inputs, label=label, kind=kind)
         finally:
             if fd is not None:
                 os.close(fd)
@@ -259,12 +259,17 @@ def _is_empty_dir(p: Path) -> bool:
         return False
 
 
-def check_replaceable(out: Path, *, force: bool = False, inputs=(), label: str | None = None) -> None:
-    """Raise UserError unless the existing folder `out` may be replaced (see the module's rules)."""
+def check_replaceable(out: Path, *, force: bool = False, inputs=(), label: str | None = None,
+                      kind: str | None = None) -> None:
+    """Raise UserError unless the existing folder `out` may be replaced (see the module's rules); with `kind`,
+    only by a folder of the same kind (a run folder only by a run folder)."""
     label = label or f"{out}"
     if _is_empty_dir(out):
         return
     why = foreign_content(out)
+    old = (read_manifest(out) or {}).get("kind")
+    if why is None and kind is not None and old != kind:
+        why = f"is a gridwalk {old} folder, not a {kind} folder"
     if why is None:
         return
     if not force:
@@ -364,8 +369,13 @@ def _register_part(parent: Path, name: str) -> None:
         _write_json_atomic(parent / MANIFEST, m)
 
 
+def _default_kind(out: Path) -> str:
+    """A subfolder of a gridwalk folder is of the kind its name says (report, twin, ...); else a run folder."""
+    return out.name if read_manifest(out.parent) is not None else "run"
+
+
 @contextmanager
-def atomic_dir(out: str | Path, *, kind: str = "run", force: bool = False, inputs=()):
+def atomic_dir(out: str | Path, *, kind: str | None = None, force: bool = False, inputs=()):
     """Yields an empty private folder; on success it becomes `out` with a manifest (replacing an old `out`
     only as the module's rules allow), on any error or signal it vanishes and `out` is left as it was.
 
@@ -373,7 +383,8 @@ def atomic_dir(out: str | Path, *, kind: str = "run", force: bool = False, input
     records it as a part. A symbolic link is never followed: neither `out` nor a link inside it."""
     out = Path(os.path.abspath(out))
     label = str(out)
-    check_out_dir(out, force=force, inputs=inputs, label=label)
+    kind = kind or _default_kind(out)
+    check_out_dir(out, force=force, inputs=inputs, label=label, kind=kind)
     out.parent.mkdir(parents=True, exist_ok=True)
     clean_stale(out.parent)
     tmp, tmp_fd = _temp_sibling(out, "tmp")
@@ -387,7 +398,7 @@ def atomic_dir(out: str | Path, *, kind: str = "run", force: bool = False, input
         os.chmod(tmp, 0o755)
         parent_fd = _lock_parent(out.parent)  # one switch at a time in a parent (concurrent runs to one out)
         try:
-            _switch(tmp, out, force, inputs, label)
+            _switch(tmp, out, force, inputs, label, kind)
             _register_part(out.parent, out.name)
         finally:
             if parent_fd is not None:
@@ -400,7 +411,7 @@ def atomic_dir(out: str | Path, *, kind: str = "run", force: bool = False, input
         os.close(tmp_fd)
 
 
-def _switch(tmp: Path, out: Path, force: bool, inputs, label: str) -> None:
+def _switch(tmp: Path, out: Path, force: bool, inputs, label: str, kind: str) -> None:
     if not os.path.lexists(out):
         try:
             os.rename(tmp, out)
@@ -410,7 +421,7 @@ def _switch(tmp: Path, out: Path, force: bool, inputs, label: str) -> None:
             raise
         return
     # Checked again under the lock: the folder may have changed while we worked.
-    check_out_dir(out, force=force, inputs=inputs, label=label, _locked=True)
+    check_out_dir(out, force=force, inputs=inputs, label=label, kind=kind, _locked=True)
     holder, holder_fd = _temp_sibling(out, "old")
     try:
         try:

@@ -133,7 +133,7 @@ def cmd_export(args) -> int:
     from gridwalk.export.robot_tables import export
     from gridwalk.runs import atomic_dir, check_out_dir
 
-    check_out_dir(args.out, force=args.force, inputs=[args.profile])
+    check_out_dir(args.out, force=args.force, inputs=[args.profile], kind="robot-export")
     p = _load(args.profile)
     # Like a run folder: complete or not at all, and it replaces only a folder of its own kind.
     with atomic_dir(args.out, kind="robot-export", force=args.force, inputs=[args.profile]) as tmp:
