@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from gridwalk.grid import BUILTIN_MAPS, Grid
-from gridwalk.learn.budget import ladder, learn
-from gridwalk.learn.exact import value_iteration
-from gridwalk.learn.qlearning import QLearningConfig, epsilon_schedule, initial_q, train, train_reference
+from gridwalk.learn.budget import checkpoints, directed, ladder, learn
+from gridwalk.learn.exact import exact_q, value_iteration
+from gridwalk.learn.qlearning import (QLearningConfig, concat, epsilon_schedule, initial_q, start_state, train,
+                                      train_chunk, train_reference)
 from gridwalk.route import greedy_route
 
 from samples import PAPER_ROUTE, random_rows
@@ -83,13 +84,54 @@ def test_value_iteration_route_has_bfs_length():
 
 def test_ladder():
     base = QLearningConfig()
-    assert list(ladder(base, 128_000)) == [(500, "zero"), (500, "heuristic"), (2000, "heuristic"),
-                                           (8000, "heuristic"), (32000, "heuristic"), (128000, "heuristic")]
-    assert list(ladder(dataclasses.replace(base, init="optimistic"), 3000)) == [
-        (500, "optimistic"), (500, "heuristic"), (2000, "heuristic"), (3000, "heuristic")]
-    assert list(ladder(dataclasses.replace(base, init="heuristic"), 3000)) == [
-        (500, "heuristic"), (2000, "heuristic"), (3000, "heuristic")]
-    assert list(ladder(base, 100)) == [(100, "zero"), (100, "heuristic")]
+    steps = [(n, c.init, c.alpha, c.eps_max, cont) for n, c, cont in ladder(base, 128_000)]
+    # The paper's learner first, then one directed attempt that keeps learning up to the cap.
+    assert steps == [(500, "zero", 0.1, 1.0, False), (128_000, "heuristic", 1.0, 0.0, True)]
+    assert [n for n, _, _ in ladder(base, 100)] == [100, 100]
+    d = directed(base)
+    assert [(n, c, cont) for n, c, cont in ladder(d, 3000)] == [(3000, d, True)]  # nothing to try twice
+    slippery = [(n, c.init, c.alpha, cont) for n, c, cont in ladder(base, 9000, slippery=True)]
+    assert slippery == [(500, "zero", 0.1, False), (500, "heuristic", 0.1, False), (2000, "heuristic", 0.1, False),
+                        (8000, "heuristic", 0.1, False), (9000, "heuristic", 0.1, False)]
+    h = dataclasses.replace(base, init="heuristic")
+    assert [n for n, _, _ in ladder(h, 3000, slippery=True)] == [500, 2000, 3000]
+    assert list(checkpoints(600)) == [50, 100, 150, 200, 250, 300, 350, 400, 450, 506, 569, 600]
+
+
+def test_chunks_in_a_row_equal_one_long_run():
+    g = Grid(BUILTIN_MAPS["8x8"])
+    cfg = QLearningConfig(episodes=40, seed=3, ties="random")
+    q1, h1 = train(g, cfg)
+    q2, rng = start_state(g, cfg)
+    parts = [train_chunk(g, cfg, q2, rng, a, b - a) for a, b in ((0, 7), (7, 8), (8, 40))]
+    h2 = concat(parts)
+    assert q1.tobytes() == q2.tobytes()
+    for a, b in zip(dataclasses.astuple(h1), dataclasses.astuple(h2)):
+        assert np.array_equal(a, b)
+
+
+def test_directed_learner_solves_a_big_map_in_one_attempt():
+    rng = random.Random(8)
+    g = Grid(random_rows(rng, 96, 96, 0.25))
+    while g.shortest_length() is None or g.shortest_length() < 60:
+        g = Grid(random_rows(rng, 96, 96, 0.25))
+    out = learn(g, QLearningConfig(), "auto", 128_000)
+    assert out.ok and [a.init for a in out.attempts] == ["zero", "heuristic"]
+    assert out.learner == dataclasses.replace(directed(QLearningConfig()), episodes=out.attempts[-1].episodes)
+    assert out.attempts[-1].episodes in set(checkpoints(128_000))
+    assert len(out.history.ret) == out.attempts[-1].episodes and not out.history.epsilon.any()
+    again = learn(g, QLearningConfig(), "auto", 128_000)
+    assert again.q.tobytes() == out.q.tobytes()  # a pure function of the config
+
+
+def test_exact_q_closed_form_equals_value_iteration():
+    rng = random.Random(6)
+    for _ in range(60):
+        g = Grid(random_rows(rng, rng.randint(1, 12), rng.randint(2, 12), rng.uniform(0, 0.5)))
+        for gamma in (0.99, 0.5, 0.0, 1.0):
+            assert np.abs(exact_q(g, gamma) - value_iteration(g, gamma, max_sweeps=10_000)).max() < 1e-12
+    g = Grid(BUILTIN_MAPS["4x4"], slippery=True)
+    assert np.array_equal(exact_q(g), value_iteration(g))
 
 
 def test_heuristic_start_is_an_upper_bound_of_the_optimum():

@@ -12,20 +12,20 @@ from pathlib import Path
 
 import numpy as np
 
-from gridwalk import __version__
+from gridwalk import __version__, qtable_csv
 from gridwalk.config import AUTO, RunConfig, to_toml_dict
 from gridwalk.errors import UserError
 from gridwalk.export.header import render_header
-from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
+from gridwalk.grid import Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
-from gridwalk.learn.exact import value_iteration
+from gridwalk.learn.exact import exact_q
 from gridwalk.learn.qlearning import QLearningConfig
 from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.route import table1_coords
 from gridwalk.runs import atomic_dir
 
-EXACT_MAX_STATES = 65_536  # value iteration for the report only on maps up to 256 x 256
+EXACT_MAX_STATES = 65_536  # slippery maps: value iteration for the report only up to 256 x 256
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
     plans = {m: plan_motion(learned.route.actions, forward_multiplier=multiplier, turn_calls=turn_calls, mode=m,
                             heading=cfg.heading) for m in MODES}
     estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
-    q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
+    q_opt = exact_q(grid, cfg.gamma) if not grid.slippery or grid.n_states <= EXACT_MAX_STATES else None
     return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
                      multiplier, turn_calls, q_opt)
 
@@ -173,9 +173,7 @@ def write(res: RunResult, out: str) -> dict:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
         np.save(tmp / "q_table.npy", learned.q)
         # Python floats print their shortest exact form, so the CSVs read back bit for bit.
-        n_cols = grid.shape[1]
-        q_rows = ([s, s // n_cols, s % n_cols, *v] for s, v in enumerate(learned.q.tolist()))
-        (tmp / "q_table.csv").write_text(_csv(["state", "row", "col", *ACTIONS], q_rows), encoding="utf-8")
+        (tmp / "q_table.csv").write_bytes(qtable_csv.render(learned.q, grid.shape[1]))
         t_rows = zip(range(len(h.ret)), h.ret.tolist(), h.steps.tolist(), h.epsilon.tolist(),
                      h.success.astype(int).tolist())
         (tmp / "training.csv").write_text(_csv(["episode", "return", "steps", "epsilon", "success"], t_rows),

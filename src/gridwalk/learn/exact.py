@@ -21,3 +21,18 @@ def value_iteration(grid: Grid, gamma: float = 0.99, tol: float = 1e-12, max_swe
             return q
         v = v_new
     return q
+
+
+def exact_q(grid: Grid, gamma: float = 0.99) -> np.ndarray:
+    """Q* (S, 4). On a deterministic map in closed form from the BFS distances (a move into the goal is worth
+    1, into a cell d moves from the goal gamma ** d, into a hole or a dead end 0): milliseconds on 1024 x 1024,
+    where value iteration needs one sweep per move of the longest route. Slippery maps: value iteration."""
+    if grid.slippery:
+        return value_iteration(grid, gamma)
+    nxt = grid.next_state[:, :, 0]
+    d = grid.bfs_distances.reshape(-1)[nxt]
+    q = np.where(d >= 0, np.float64(gamma) ** np.maximum(d, 0).astype(np.float64), 0.0)
+    q[grid.reward[nxt] > 0] = 1.0
+    q[grid.terminal[nxt] & (grid.reward[nxt] == 0)] = 0.0
+    q[grid.terminal] = 0.0
+    return q

@@ -14,6 +14,7 @@ per block. With `restart_in_episode=False` it is the tutorial reading: one try, 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,26 +159,43 @@ def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps,
         success[e] = won
 
 
-def _run(loop, grid: Grid, cfg: QLearningConfig):
-    q = initial_q(grid, cfg)
-    eps = epsilon_schedule(cfg)
-    n = eps.shape[0]
-    ret = np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    success = np.zeros(n, dtype=np.bool_)
-    rng = np.array([np.uint64(cfg.seed & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
+def start_state(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(Q before learning, the random stream) of a run: what `train_chunk` carries from one call to the next."""
+    return initial_q(grid, cfg), np.array([np.uint64(cfg.seed & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
+
+
+def _chunk(loop, grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
+    eps = epsilon_schedule(cfg, first, count)
+    ret = np.zeros(count)
+    steps = np.zeros(count, dtype=np.int64)
+    success = np.zeros(count, dtype=np.bool_)
     with np.errstate(over="ignore"):  # splitmix64 wraps on purpose
         loop(grid.next_state, grid.terminal, grid.reward, np.int64(grid.state(grid.start)), q, eps,
              float(cfg.alpha), float(cfg.gamma), np.int64(cfg.max_steps), np.int64(cfg.time_limit),
              bool(cfg.restart_in_episode), cfg.ties == "random", rng, ret, steps, success)
-    return q, History(ret=ret, steps=steps, epsilon=eps, success=success)
+    return History(ret=ret, steps=steps, epsilon=eps, success=success)
 
 
-def train(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
-    """Q-learning on grid with cfg: the compiled loop (about 30 M environment steps/s here)."""
-    return _run(compiled(_train, (_uniform, _greedy)), grid, cfg)
+def train_chunk(grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
+    """Episodes first .. first+count-1, updating q and rng in place: calls in a row equal one long call."""
+    return _chunk(compiled(_train, (_uniform, _greedy)), grid, cfg, q, rng, first, count)
+
+
+def reference_chunk(grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
+    """`train_chunk` run by CPython: slow, for tests of the kernel."""
+    return _chunk(_train, grid, cfg, q, rng, first, count)
+
+
+def concat(parts: list[History]) -> History:
+    return History(*(np.concatenate(xs) for xs in zip(*(dataclasses.astuple(h) for h in parts))))
+
+
+def train(grid: Grid, cfg: QLearningConfig, chunk=train_chunk) -> tuple[np.ndarray, History]:
+    """Q-learning on grid with cfg: by default the compiled loop (about 30 M environment steps/s here)."""
+    q, rng = start_state(grid, cfg)
+    return q, chunk(grid, cfg, q, rng, 0, cfg.episodes)
 
 
 def train_reference(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
     """The same loop run by CPython: slow, for tests of the kernel."""
-    return _run(_train, grid, cfg)
+    return train(grid, cfg, reference_chunk)
