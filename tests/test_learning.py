@@ -26,6 +26,9 @@ def test_epsilon_schedule_is_the_papers():
     {}, {"ties": "random"}, {"init": "optimistic"}, {"restart_in_episode": False, "ties": "random"},
     {"restart_in_episode": False, "max_steps": 50, "ties": "random", "init": "optimistic"},
     {"init": "heuristic", "time_limit": 30},
+    {"init": "heuristic", "time_limit": 30, "alpha": 1.0, "eps_max": 0.0, "eps_min": 0.0, "replay": True,
+     "restart_where_fell": True},
+    {"ties": "random", "replay": True, "restart_where_fell": True, "time_limit": 17, "max_steps": 100},
 ])
 @pytest.mark.parametrize("slippery", [False, True])
 def test_compiled_kernel_equals_reference_bit_for_bit(kw, slippery):

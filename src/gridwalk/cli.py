@@ -37,6 +37,8 @@ RUN_FLAGS = (
     ("--episode", "episode", "block (1000 steps with restarts, the authors') or try (default block)"),
     ("--time-limit", "time_limit", "steps of one try inside a block, or auto (default auto)"),
     ("--slippery", "slippery", "slippery moves as Gymnasium's is_slippery: true/false (default false)"),
+    ("--learner", "learner", "training loop: compiled, or gymnasium (the same algorithm through Gymnasium's "
+                             "API, slow; needs gridwalk[gym]) (default compiled)"),
     ("--motion", "motion", "motion plan mode: heading or paper (default heading)"),
     ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
     ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
@@ -104,69 +106,55 @@ def cmd_run(args) -> int:
     return 0
 
 
-SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
-                   "seconds", "error")
-
-
 def cmd_batch(args) -> int:
-    import csv
-    import dataclasses
-    import io
-
-    from gridwalk import pipeline
-    from gridwalk.config import resolve, validate
-    from gridwalk.grid import read_map
+    from gridwalk import batch
+    from gridwalk.config import resolve
+    from gridwalk.files import read_toml
     from gridwalk.runs import check_out_dir
 
     if not args.maps:
         raise UserError("batch: give at least one map")
-    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
+    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out}, tables=("sweep",))
+    table = read_toml(args.config, f"config {args.config}").get("sweep") if args.config else None
+    sweeps = batch.parse_sweeps(args.sweep, table)
+    jobs = batch.default_jobs() if args.jobs is None else _positive("--jobs", args.jobs)
     out = Path(base.out or "runs/batch")
     check_out_dir(str(out))
-    rows, used, failed = [], set(), 0
+    tasks = batch.plan_tasks(args.maps, base, sweeps)
     console = _console()
-    progress = None
+    progress = show = None
     if console is not None:
         from rich.progress import Progress
 
         progress = Progress(console=console, transient=True)
-        progress.start()
-        task = progress.add_task("maps", total=len(args.maps))
-    for m in args.maps:
-        stem = Path(m).stem or "map"
-        name, k = stem, 2
-        while name in used:
-            name, k = f"{stem}-{k}", k + 1
-        used.add(name)
-        t0 = time.perf_counter()
-        try:
-            res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
-            plan = pipeline.write(res, str(out / name))
-            rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
-                         plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
-        except UserError as e:
-            failed += 1
-            try:  # the size of a map that parses but cannot be solved
-                grid_rows = read_map(m)
-                n_rows, n_cols = len(grid_rows), len(grid_rows[0])
-            except UserError:
-                n_rows = n_cols = ""
-            rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
+        bar = progress.add_task("maps", total=len(tasks))
+
+        def show(o) -> None:
+            progress.update(bar, advance=1, description=f"{o.row['status']:5s} {o.row['run folder']}")
+    try:
         if progress is not None:
-            progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")
-    if progress is not None:
-        progress.stop()
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".summary.csv.tmp"
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, out / "summary.csv")
-    _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+            progress.start()
+        rows = batch.run_batch(tasks, out, jobs=jobs, backend=args.backend, address=args.address,
+                               progress=show)
+    finally:
+        if progress is not None:
+            progress.stop()
+    failed = sum(r["status"] != "ok" for r in rows)
+    _say(f"{len(rows) - failed} of {len(rows)} runs solved; summary in {out / 'summary.csv'}")
     if failed:
-        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
+        print(f"error: {failed} of {len(rows)} runs failed (see {out / 'summary.csv'})", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
+
+
+def _positive(flag: str, v: str) -> int:
+    try:
+        n = int(v)
+    except ValueError:
+        raise UserError(f"{flag}: {v!r} is not a whole number") from None
+    if not 1 <= n <= 4096:
+        raise UserError(f"{flag}: {n} is out of range (want 1..4096)")
+    return n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -181,7 +169,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
     batch.add_argument("maps", nargs="*", help="map files")
-    batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
+    batch.add_argument("--config", default=None, help="a run config TOML applied to every map "
+                       "(its [sweep] table sweeps like --sweep)")
+    batch.add_argument("--sweep", action="append", metavar="KEY=VALUES",
+                       help="run every map with each value: seed=0..9, episodes=500,2000 (repeat for a cross "
+                            "product; summary.csv gets a column per key)")
+    batch.add_argument("--jobs", default=None, metavar="N", help="parallel workers (default: the machine's cores)")
+    batch.add_argument("--backend", default="process", choices=("process", "ray"),
+                       help="process: a pool on this machine; ray: tasks on Ray, needs gridwalk[ray] (default process)")
+    batch.add_argument("--address", default=None, metavar="ADDR",
+                       help="with --backend ray: the cluster to join (e.g. auto, or ray://HEAD:10001); "
+                            "default: RAY_ADDRESS, else a local Ray with --jobs CPUs")
     _add_run_flags(batch, skip=("--map",))
     batch.set_defaults(func=cmd_batch)
 

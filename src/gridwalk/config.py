@@ -16,6 +16,7 @@ from gridwalk.learn.qlearning import INITS, TIES, QLearningConfig
 from gridwalk.motion import CLOCKWISE, MODES
 
 EPISODE_KINDS = ("block", "try")
+LEARNERS = ("compiled", "gymnasium")
 AUTO = "auto"
 
 
@@ -38,6 +39,7 @@ class RunConfig:
     episode: str = "block"  # "block": the authors' 1000-step blocks with restarts; "try": one try per episode
     time_limit: int | str = AUTO  # steps of one try in a block; auto = max(100, 4 x shortest route)
     slippery: bool = False
+    learner: str = "compiled"  # the training loop: compiled (numba) or gymnasium (the same, via Gymnasium's API)
     # motion
     motion: str = "heading"
     heading: str = "Down"
@@ -117,6 +119,7 @@ def validate(cfg: RunConfig) -> RunConfig:
         episode=_choice("episode", c.episode, EPISODE_KINDS),
         time_limit=_auto_or_int("time_limit", c.time_limit, 1, 100_000_000),
         slippery=_bool("slippery", c.slippery),
+        learner=_choice("learner", c.learner, LEARNERS),
         motion=_choice("motion", c.motion, MODES),
         heading=_choice("heading", c.heading, CLOCKWISE),
         forward_multiplier=_auto_or_int("forward_multiplier", c.forward_multiplier, 1, 10_000, word="profile"),
@@ -126,11 +129,16 @@ def validate(cfg: RunConfig) -> RunConfig:
 FIELD_NAMES = tuple(f.name for f in fields(RunConfig))
 
 
-def load_toml(path: str) -> dict:
-    """A config file -> {field: value}, relative paths made relative to the file's folder."""
+def load_toml(path: str, tables: tuple[str, ...] = ()) -> dict:
+    """A config file -> {field: value}, relative paths made relative to the file's folder. `tables` are
+    sections the caller reads itself (batch: `sweep`); they are left out."""
     p = Path(path)
     data = read_toml(p, f"config {path}")
+    for t in tables:
+        data.pop(t, None)
     unknown = sorted(set(data) - set(FIELD_NAMES))
+    if unknown == ["sweep"]:
+        raise UserError(f"config {path}: a [sweep] table is read by `gridwalk batch`, not by `gridwalk run`")
     if unknown:
         raise UserError(f"config {path}: unknown key {unknown[0]!r} (known: {', '.join(FIELD_NAMES)})")
     base = p.resolve().parent
@@ -144,9 +152,9 @@ def load_toml(path: str) -> dict:
     return data
 
 
-def resolve(config_file: str | None, overrides: dict) -> RunConfig:
+def resolve(config_file: str | None, overrides: dict, tables: tuple[str, ...] = ()) -> RunConfig:
     """Defaults <- config file <- flags (None in overrides = not given)."""
-    values = load_toml(config_file) if config_file else {}
+    values = load_toml(config_file, tables) if config_file else {}
     values.update({k: v for k, v in overrides.items() if v is not None})
     return validate(RunConfig(**values))
 

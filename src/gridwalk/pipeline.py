@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from gridwalk.export.header import render_header
 from gridwalk.grid import Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
 from gridwalk.learn.exact import exact_q
-from gridwalk.learn.qlearning import QLearningConfig
+from gridwalk.learn.qlearning import QLearningConfig, train_chunk
 from gridwalk.motion import MODES, MotionStep, call_totals, plan_motion
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.route import table1_coords
@@ -37,6 +36,7 @@ class RunResult:
     gait_seconds: dict[str, float]
     estimates: dict[str, float]  # robot seconds per motion mode
     profile_path: Path
+    profile_bytes: bytes  # the profile file as read: robot.toml of the run folder
     forward_multiplier: int
     turn_calls: tuple[int, int]
     q_optimal: np.ndarray | None
@@ -60,15 +60,48 @@ def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
     )
 
 
-def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
-    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile, plan_duration_s
+@dataclass(frozen=True)
+class Inputs:
+    """What a run reads from files, read once: a batch driver reads them and ships them to its workers."""
 
-    grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
-    profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
-    profile = load_profile(str(profile_path))
+    rows: tuple[str, ...]
+    profile: object  # RobotProfile
+    profile_path: Path
+    profile_bytes: bytes
+
+
+def read_profile(cfg: RunConfig) -> tuple[object, Path, bytes]:
+    """(RobotProfile, its path, the file's bytes) of a run."""
+    from gridwalk.robot import DEFAULT_PROFILE, load_profile
+
+    path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
+    profile = load_profile(str(path))
+    return profile, path, path.read_bytes()
+
+
+def read_inputs(cfg: RunConfig) -> Inputs:
+    return Inputs(read_map(cfg.map), *read_profile(cfg))
+
+
+def training_loop(learner: str):
+    """The loop that trains: the compiled kernel, or the same algorithm through the Gymnasium API."""
+    if learner == "gymnasium":
+        from gridwalk.learn.gym_loop import gym_chunk
+
+        return gym_chunk
+    return train_chunk
+
+
+def compute(cfg: RunConfig, on_attempt=None, inputs: Inputs | None = None) -> RunResult:
+    from gridwalk.robot import gait_duration_s, plan_duration_s
+
+    inputs = inputs or read_inputs(cfg)
+    grid = make_grid(inputs.rows, slippery=cfg.slippery, source=f"map {cfg.map}")
+    profile, profile_path = inputs.profile, inputs.profile_path
     multiplier = profile.forward_multiplier if cfg.forward_multiplier == "profile" else int(cfg.forward_multiplier)
     turn_calls = tuple(profile.turn_calls_per_90)
-    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt)
+    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt,
+                    chunk=training_loop(cfg.learner))
     if not learned.ok:
         a = learned.attempts[-1]
         hint = "; try --episodes auto" if cfg.episodes != AUTO else f" (cap --max-episodes {cfg.max_episodes})"
@@ -83,7 +116,7 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
     estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
     q_opt = exact_q(grid, cfg.gamma) if not grid.slippery or grid.n_states <= EXACT_MAX_STATES else None
     return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
-                     multiplier, turn_calls, q_opt)
+                     inputs.profile_bytes, multiplier, turn_calls, q_opt)
 
 
 def plan_json(res: RunResult) -> dict:
@@ -162,31 +195,45 @@ def _csv(header, rows) -> str:
     return buf.getvalue()
 
 
-def write(res: RunResult, out: str) -> dict:
-    """The run folder, atomically; returns plan.json's content."""
+def render(res: RunResult) -> tuple[dict, dict[str, bytes]]:
+    """plan.json's content and every file of the run folder, in memory: a batch worker renders them, the
+    driver writes them, so a run folder has the same bytes however it was made."""
     import tomli_w
 
     grid, learned = res.grid, res.learned
     plan = plan_json(res)
     h = learned.history
+    files: dict[str, bytes] = {"plan.json": (dumps_json(plan) + "\n").encode()}
+    npy = io.BytesIO()
+    np.save(npy, learned.q)
+    files["q_table.npy"] = npy.getvalue()
+    # Python floats print their shortest exact form, so the CSVs read back bit for bit.
+    files["q_table.csv"] = qtable_csv.render(learned.q, grid.shape[1])
+    t_rows = zip(range(len(h.ret)), h.ret.tolist(), h.steps.tolist(), h.epsilon.tolist(),
+                 h.success.astype(int).tolist())
+    files["training.csv"] = _csv(["episode", "return", "steps", "epsilon", "success"], t_rows).encode()
+    files["dataArray.h"] = render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
+                                         map_rows=grid.rows).encode()
+    # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.
+    files["map.txt"] = ("\n".join(grid.rows) + "\n").encode()
+    files["robot.toml"] = res.profile_bytes
+    resolved = to_toml_dict(res.cfg)
+    resolved.pop("out", None)
+    resolved.update(map="map.txt", profile="robot.toml")
+    text = "# gridwalk run config, fully resolved: `gridwalk run THIS_FILE --out DIR` reproduces the run.\n"
+    files["config.toml"] = (text + tomli_w.dumps(resolved)).encode()
+    return plan, files
+
+
+def write_files(files: dict[str, bytes], out: str | Path) -> None:
+    """A run folder from render()'s files, atomically."""
     with atomic_dir(out) as tmp:
-        (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
-        np.save(tmp / "q_table.npy", learned.q)
-        # Python floats print their shortest exact form, so the CSVs read back bit for bit.
-        (tmp / "q_table.csv").write_bytes(qtable_csv.render(learned.q, grid.shape[1]))
-        t_rows = zip(range(len(h.ret)), h.ret.tolist(), h.steps.tolist(), h.epsilon.tolist(),
-                     h.success.astype(int).tolist())
-        (tmp / "training.csv").write_text(_csv(["episode", "return", "steps", "epsilon", "success"], t_rows),
-                                          encoding="utf-8")
-        (tmp / "dataArray.h").write_text(
-            render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
-                          map_rows=grid.rows), encoding="utf-8")
-        # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.
-        (tmp / "map.txt").write_text("\n".join(grid.rows) + "\n", encoding="utf-8")
-        shutil.copyfile(res.profile_path, tmp / "robot.toml")
-        resolved = to_toml_dict(res.cfg)
-        resolved.pop("out", None)
-        resolved.update(map="map.txt", profile="robot.toml")
-        text = "# gridwalk run config, fully resolved: `gridwalk run THIS_FILE --out DIR` reproduces the run.\n"
-        (tmp / "config.toml").write_text(text + tomli_w.dumps(resolved), encoding="utf-8")
+        for name, data in files.items():
+            (tmp / name).write_bytes(data)
+
+
+def write(res: RunResult, out: str) -> dict:
+    """The run folder, atomically; returns plan.json's content."""
+    plan, files = render(res)
+    write_files(files, out)
     return plan

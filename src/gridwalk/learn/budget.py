@@ -56,7 +56,8 @@ class Learned:
 
 def directed(base: QLearningConfig) -> QLearningConfig:
     """auto's fallback on deterministic maps: heuristic start, greedy (epsilon 0), alpha 1."""
-    return dataclasses.replace(base, init="heuristic", alpha=1.0, eps_min=0.0, eps_max=0.0)
+    return dataclasses.replace(base, init="heuristic", alpha=1.0, eps_min=0.0, eps_max=0.0,
+                               restart_where_fell=True, replay=True)
 
 
 def ladder(base: QLearningConfig, cap: int, slippery: bool = False):

@@ -42,6 +42,11 @@ class QLearningConfig:
     restart_in_episode: bool = True
     time_limit: int = 100
     seed: int = 0
+    # Two aids of auto's directed learner on big maps (learn/budget.py), off for the paper: a try that ends in a
+    # hole is followed by one from the cell it fell from (as a walker put back on the floor), not from S; and
+    # after each try its transitions are replayed once, last to first (values travel back along the try).
+    restart_where_fell: bool = False
+    replay: bool = False
 
 
 @dataclass(frozen=True)
@@ -68,12 +73,14 @@ def initial_q(grid: Grid, cfg: QLearningConfig) -> np.ndarray:
     unlearn an optimism of 1 in every cell (Wiewiora 2003: the same as potential-based shaping)."""
     if cfg.init == "heuristic":
         n_rows, n_cols = grid.shape
-        r, c = np.divmod(np.arange(grid.n_states), n_cols)
         gr, gc = grid.goal
+        rows, cols = np.arange(n_rows), np.arange(n_cols)
+        power = cfg.gamma ** np.arange(n_rows + n_cols, dtype=np.float64)  # one power per distance
         q = np.empty((grid.n_states, 4))
         for a, (dr, dc) in enumerate(MOVES):
-            dist = np.abs(np.clip(r + dr, 0, n_rows - 1) - gr) + np.abs(np.clip(c + dc, 0, n_cols - 1) - gc)
-            q[:, a] = cfg.gamma ** dist
+            dist = (np.abs(np.clip(rows + dr, 0, n_rows - 1) - gr)[:, None]
+                    + np.abs(np.clip(cols + dc, 0, n_cols - 1) - gc)[None, :])
+            q[:, a] = power[dist.reshape(-1)]
     else:
         q = np.full((grid.n_states, 4), 1.0 if cfg.init == "optimistic" else 0.0)
     q[grid.terminal] = 0.0  # nothing follows a hole or the goal
@@ -119,9 +126,22 @@ def _greedy(q, s, random_ties, rng):
     return best
 
 
+def _update(q, s, a, s2, r, done, alpha, gamma):
+    """The Q-learning update of one transition."""
+    if done:
+        target = r
+    else:
+        target = r + gamma * max(q[s2, 0], q[s2, 1], q[s2, 2], q[s2, 3])
+    q[s, a] += alpha * (target - q[s, a])
+
+
 def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps, time_limit,
-           restart_in_episode, random_ties, rng, ret, steps, success):
+           restart_in_episode, random_ties, restart_where_fell, replay, rng, ret, steps, success):
     n_out = next_state.shape[2]
+    n_path = time_limit if replay else 0
+    path_s = np.empty(n_path, dtype=np.int64)  # this try's transitions, for the replay
+    path_a = np.empty(n_path, dtype=np.int64)
+    path_s2 = np.empty(n_path, dtype=np.int64)
     for e in range(eps.shape[0]):
         s = start
         t_in_try = 0
@@ -137,20 +157,25 @@ def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps,
             s2 = next_state[s, a, k]
             r = reward[s2]
             done = terminal[s2]
-            if done:
-                target = r
-            else:
-                target = r + gamma * max(q[s2, 0], q[s2, 1], q[s2, 2], q[s2, 3])
-            q[s, a] += alpha * (target - q[s, a])
+            _update(q, s, a, s2, r, done, alpha, gamma)
+            if replay:
+                path_s[t_in_try] = s
+                path_a[t_in_try] = a
+                path_s2[t_in_try] = s2
             total += r
             n += 1
             t_in_try += 1
             if r > 0.0:
                 won = True
-            if done or t_in_try >= time_limit:
+            if done or t_in_try >= time_limit or n >= max_steps:
+                if replay:
+                    for i in range(t_in_try - 1, -1, -1):
+                        x2 = path_s2[i]
+                        _update(q, path_s[i], path_a[i], x2, reward[x2], terminal[x2], alpha, gamma)
                 if not restart_in_episode:
                     break
-                s = start
+                if not (restart_where_fell and done and r == 0.0):
+                    s = start  # else: the next try starts from the cell the agent fell from
                 t_in_try = 0
             else:
                 s = s2
@@ -172,13 +197,14 @@ def _chunk(loop, grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: in
     with np.errstate(over="ignore"):  # splitmix64 wraps on purpose
         loop(grid.next_state, grid.terminal, grid.reward, np.int64(grid.state(grid.start)), q, eps,
              float(cfg.alpha), float(cfg.gamma), np.int64(cfg.max_steps), np.int64(cfg.time_limit),
-             bool(cfg.restart_in_episode), cfg.ties == "random", rng, ret, steps, success)
+             bool(cfg.restart_in_episode), cfg.ties == "random", bool(cfg.restart_where_fell), bool(cfg.replay),
+             rng, ret, steps, success)
     return History(ret=ret, steps=steps, epsilon=eps, success=success)
 
 
 def train_chunk(grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
     """Episodes first .. first+count-1, updating q and rng in place: calls in a row equal one long call."""
-    return _chunk(compiled(_train, (_uniform, _greedy)), grid, cfg, q, rng, first, count)
+    return _chunk(compiled(_train, (_uniform, _greedy, _update)), grid, cfg, q, rng, first, count)
 
 
 def reference_chunk(grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
