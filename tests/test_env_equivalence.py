@@ -65,3 +65,27 @@ def test_stepping_gymnasium_follows_our_table():
         s = s2
         if term or trunc:
             s, _ = env.reset()
+
+
+@pytest.mark.parametrize("slippery", [False, True])
+def test_registered_env_steps_like_frozenlake(slippery):
+    """GridWalk-v0 through gymnasium.make against FrozenLake-v1: same seed, same actions -> same everything."""
+    import gymnasium as gym
+
+    import gridwalk.env  # noqa: F401
+
+    rng = random.Random(5)
+    for i, rows in enumerate(maps()):
+        # A Grid, not rows: some of these maps have no route, which the environment would refuse.
+        ours_env = gym.make("gridwalk/GridWalk-v0", map=Grid(tuple(rows)), slippery=slippery,
+                            max_episode_steps=100)
+        theirs = gym.make("FrozenLake-v1", desc=[list(r) for r in rows], is_slippery=slippery,
+                          max_episode_steps=100)
+        a_obs, b_obs = ours_env.reset(seed=i), theirs.reset(seed=i)
+        assert a_obs == b_obs
+        for _ in range(300):
+            act = rng.randrange(4)
+            a, b = ours_env.step(act), theirs.step(act)
+            assert a[:4] == b[:4] and a[4]["prob"] == pytest.approx(b[4]["prob"]), (rows, act)
+            if a[2] or a[3]:
+                assert ours_env.reset() == theirs.reset()
