@@ -50,14 +50,14 @@ def _usage(args) -> int:
 
 
 def _load(path):
-    from gridwalk.robot.profile import load_profile
+    from gridwalk.robot import load_profile
 
     return load_profile(path)
 
 
 def cmd_show(args) -> int:
     from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, nominal_motion
-    from gridwalk.robot.poses import gait_stability
+    from gridwalk.robot.stability import gait_stability
     from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES
 
     p = _load(args.profile)
@@ -103,7 +103,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_poses(args) -> int:
-    from gridwalk.robot.ctables import stream_csv
+    from gridwalk.export.robot_tables import stream_csv
     from gridwalk.robot.poses import gait_poses
 
     p = _load(args.profile)
@@ -122,7 +122,7 @@ def cmd_poses(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from gridwalk.robot.ctables import export
+    from gridwalk.export.robot_tables import export
 
     p = _load(args.profile)
     try:
