@@ -15,6 +15,7 @@ import io
 import itertools
 import os
 import re
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -182,9 +183,19 @@ def _process_pool(tasks, done, jobs, address):
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(["gridwalk.batch", "gridwalk.pipeline"])
-    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    # The workers (and the fork server) start with SIGINT blocked: a Ctrl-C reaches only the driver, which stops
+    # them itself, so no worker dies half-way through an import printing a traceback.
+    mask = getattr(signal, "pthread_sigmask", None)
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else None
     try:
+        ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
         pending = {ex.submit(run_task, t): t for t in tasks}
+    finally:
+        if mask:
+            mask(signal.SIG_SETMASK, old)  # a Ctrl-C that came meanwhile is raised here, in the try below
+    workers = []
+    try:
+        workers = list((getattr(ex, "_processes", None) or {}).values())
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
@@ -195,9 +206,10 @@ def _process_pool(tasks, done, jobs, address):
                     done(_failed(t, "a worker process died (killed or out of memory)"))
         ex.shutdown()
     except BaseException:  # Ctrl-C: no new task starts, running workers are stopped now
-        ex.shutdown(wait=False, cancel_futures=True)
-        for p in list(getattr(ex, "_processes", {}).values()):
+        workers += list((getattr(ex, "_processes", None) or {}).values())
+        for p in workers:
             p.terminate()
+        ex.shutdown(wait=True, cancel_futures=True)
         raise
 
 
