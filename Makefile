@@ -35,6 +35,7 @@ test: apt venv
 bench: venv
 	$(BIN)/python bench/bench_run.py
 	$(BIN)/python bench/bench_maps.py
+	$(BIN)/python bench/bench_scale.py
 
 clean:
 	rm -rf runs build firmware/build .pytest_cache .hypothesis
