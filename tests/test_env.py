@@ -87,7 +87,7 @@ def test_gymnasium_loop_learner_gives_the_paper_route_with_the_kernels_q_table()
 @pytest.mark.parametrize("cfg", [
     QLearningConfig(episodes=4, ties="random", seed=3, time_limit=37),
     directed(QLearningConfig(episodes=6, time_limit=40)),
-    QLearningConfig(episodes=3, restart_in_episode=False, init="optimistic", ties="random"),
+    QLearningConfig(episodes=3, episode="try", init="optimistic", ties="random"),
 ])
 def test_gymnasium_loop_equals_the_kernel_bit_for_bit(cfg):
     from gridwalk.learn.gym_loop import gym_chunk

@@ -257,9 +257,10 @@ def _failed(task: Task, why: str) -> Outcome:
 # ---- the driver ---------------------------------------------------------------------------------------
 
 def run_batch(tasks: list[Task], out: Path, *, jobs: int, backend: str = "process", address: str | None = None,
-              progress=None) -> list[dict]:
+              progress=None, after_write=None) -> list[dict]:
     """Runs every task, writes OUT/<run folder>/ for each solved one as it finishes and OUT/summary.csv at the
-    end; returns the summary rows in input order. `progress(outcome)` is called after each task."""
+    end; returns the summary rows in input order. `after_write(run_dir)` is called for each folder written (the
+    report), `progress(outcome)` after each task."""
     from gridwalk import pipeline
 
     rows: list[dict | None] = [None] * len(tasks)
@@ -267,6 +268,8 @@ def run_batch(tasks: list[Task], out: Path, *, jobs: int, backend: str = "proces
     def done(o: Outcome) -> None:
         if o.files is not None:
             pipeline.write_files(o.files, out / o.row["run folder"])
+            if after_write:
+                after_write(out / o.row["run folder"])
         rows[o.index] = o.row
         if progress:
             progress(o)

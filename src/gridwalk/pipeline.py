@@ -48,9 +48,10 @@ class RunResult:
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
-    """The learner of a run. `auto` lengths: a try gets 4 x the shortest route (at least Gymnasium's 100), an
-    episode the paper's 1000 steps or one whole try if that is longer; explicit values are kept as given."""
-    try_steps = max(100, 4 * grid.shortest_length())
+    """The learner of a run: RunConfig's learner settings by name, with `auto` lengths resolved. A try gets
+    4 x the shortest route (at least Gymnasium's time limit), an episode the paper's steps or one whole try if
+    that is longer; explicit values are kept as given. The episode count is the budget's (`learn`)."""
+    try_steps = max(QLearningConfig.time_limit, 4 * grid.shortest_length())
     if cfg.episode == "block":
         time_limit = try_steps if cfg.time_limit == AUTO else cfg.time_limit
         max_steps = max(QLearningConfig.max_steps, time_limit) if cfg.max_steps == AUTO else cfg.max_steps
@@ -58,11 +59,74 @@ def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
     else:  # one try per episode: the episode's length is the try's
         max_steps = max(QLearningConfig.max_steps, try_steps) if cfg.max_steps == AUTO else cfg.max_steps
         time_limit = max_steps
-    return QLearningConfig(
-        alpha=cfg.alpha, gamma=cfg.gamma, max_steps=max_steps, eps_min=cfg.eps_min, eps_max=cfg.eps_max,
-        eps_decay=cfg.eps_decay, ties=cfg.ties, init=cfg.init, restart_in_episode=cfg.episode == "block",
-        time_limit=time_limit, seed=cfg.seed,
-    )
+    shared = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(QLearningConfig)
+              if f.name not in ("episodes", "max_steps", "time_limit")}
+    return QLearningConfig(**shared, max_steps=max_steps, time_limit=time_limit)
+
+
+@dataclass(frozen=True)
+class RobotCounts:
+    """The robot's side of a plan for this run: calls per cell and per 90 deg turn, how counts are chosen, the
+    floor's cell size and the measured per-call figures (None for an uncalibrated profile)."""
+
+    forward_multiplier: int
+    turn_calls: tuple[int, int]
+    counts: str  # fixed or diffused, as resolved
+    cell_mm: float
+    per_call: PerCall | None
+
+
+def robot_counts(cfg: RunConfig, profile, profile_path) -> RobotCounts:
+    per_call = per_call_figures(profile)
+    cell_mm = profile.cell_size_mm if cfg.cell_cm == "profile" else 10.0 * float(cfg.cell_cm)
+    if cfg.forward_multiplier != "profile":
+        multiplier = int(cfg.forward_multiplier)
+    elif cfg.cell_cm == "profile":
+        multiplier = profile.forward_multiplier
+    elif per_call is not None:  # another floor: the measured travel per call gives its multiplier
+        multiplier = whole_calls(cell_mm / per_call.forward_mm)
+    else:  # uncalibrated: scale the profile's multiplier with the cell
+        multiplier = whole_calls(profile.forward_multiplier * cell_mm / profile.cell_size_mm)
+    counts = cfg.counts
+    if counts == AUTO:
+        counts = "diffused" if per_call is not None and cfg.motion == "heading" else "fixed"
+    elif counts == "diffused" and per_call is None:
+        raise UserError(f"counts diffused: robot profile {profile_path} has no measured per-call figures "
+                        "(make a calibrated one with `gridwalk calibrate fit`)")
+    elif counts == "diffused" and cfg.motion != "heading":
+        raise UserError("counts diffused: works in heading mode only (paper mode keeps the authors' counts)")
+    return RobotCounts(multiplier, tuple(profile.turn_calls_per_90), counts, cell_mm, per_call)
+
+
+def training_loop(learner: str):
+    """The loop that trains: the compiled kernel, or the same algorithm through the Gymnasium API."""
+    if learner == "gymnasium":
+        from gridwalk.learn.gym_loop import gym_chunk
+
+        return gym_chunk
+    return train_chunk
+
+
+def learn_route(cfg: RunConfig, grid: Grid, on_attempt=None) -> Learned:
+    """The learned route, or a UserError saying why there is no safe shortest one."""
+    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt,
+                    chunk=training_loop(cfg.learner))
+    if not learned.ok:
+        a = learned.attempts[-1]
+        hint = "; try --episodes auto" if cfg.episodes != AUTO else f" (cap --max-episodes {cfg.max_episodes})"
+        if cfg.slippery:
+            hint += "; a slippery learner's policy hugs walls and holes, and the robot walks without slipping"
+        raise UserError(
+            f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
+        )
+    return learned
+
+
+def plans_by_mode(cfg: RunConfig, actions, rc: RobotCounts) -> dict[str, list[MotionStep]]:
+    """The plan of every motion mode (the run's own counts for its mode, fixed counts for the others)."""
+    return {m: plan_motion(actions, forward_multiplier=rc.forward_multiplier, turn_calls=rc.turn_calls, mode=m,
+                           heading=cfg.heading, counts=rc.counts if m == cfg.motion else "fixed",
+                           per_call=rc.per_call, cell_mm=rc.cell_mm) for m in MODES}
 
 
 @dataclass(frozen=True)
@@ -84,65 +148,29 @@ def read_profile(cfg: RunConfig) -> tuple[object, Path, bytes]:
     return profile, path, path.read_bytes()
 
 
-def read_inputs(cfg: RunConfig) -> Inputs:
-    return Inputs(read_map(cfg.map), *read_profile(cfg))
+def read_inputs(cfg: RunConfig, rows=None) -> Inputs:
+    return Inputs(read_map(cfg.map) if rows is None else tuple(rows), *read_profile(cfg))
 
 
-def training_loop(learner: str):
-    """The loop that trains: the compiled kernel, or the same algorithm through the Gymnasium API."""
-    if learner == "gymnasium":
-        from gridwalk.learn.gym_loop import gym_chunk
-
-        return gym_chunk
-    return train_chunk
-
-
-def compute(cfg: RunConfig, on_attempt=None, inputs: Inputs | None = None) -> RunResult:
+def compute(cfg: RunConfig, on_attempt=None, rows=None, inputs: Inputs | None = None) -> RunResult:
+    """rows: the map's rows given directly (the Python API), instead of reading cfg.map; inputs: everything read
+    already (a batch worker)."""
     from gridwalk.robot import gait_duration_s, plan_duration_s
 
-    inputs = inputs or read_inputs(cfg)
+    inputs = inputs or read_inputs(cfg, rows)
     grid = make_grid(inputs.rows, slippery=cfg.slippery, source=f"map {cfg.map}")
     profile, profile_path = inputs.profile, inputs.profile_path
-    per_call = per_call_figures(profile)
-    cell_mm = profile.cell_size_mm if cfg.cell_cm == "profile" else 10.0 * float(cfg.cell_cm)
-    if cfg.forward_multiplier != "profile":
-        multiplier = int(cfg.forward_multiplier)
-    elif cfg.cell_cm == "profile":
-        multiplier = profile.forward_multiplier
-    elif per_call is not None:  # another floor: the measured travel per call gives its multiplier
-        multiplier = whole_calls(cell_mm / per_call.forward_mm)
-    else:  # uncalibrated: scale the profile's multiplier with the cell
-        multiplier = whole_calls(profile.forward_multiplier * cell_mm / profile.cell_size_mm)
-    turn_calls = tuple(profile.turn_calls_per_90)
-    counts = cfg.counts
-    if counts == AUTO:
-        counts = "diffused" if per_call is not None and cfg.motion == "heading" else "fixed"
-    elif counts == "diffused" and per_call is None:
-        raise UserError(f"counts diffused: robot profile {profile_path} has no measured per-call figures "
-                        "(make a calibrated one with `gridwalk calibrate fit`)")
-    elif counts == "diffused" and cfg.motion != "heading":
-        raise UserError("counts diffused: works in heading mode only (paper mode keeps the authors' counts)")
-    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt,
-                    chunk=training_loop(cfg.learner))
-    if not learned.ok:
-        a = learned.attempts[-1]
-        hint = "; try --episodes auto" if cfg.episodes != AUTO else f" (cap --max-episodes {cfg.max_episodes})"
-        if cfg.slippery:
-            hint += "; a slippery learner's policy hugs walls and holes, and the robot walks without slipping"
-        raise UserError(
-            f"no safe shortest route after {a.episodes} episodes ({a.init} start): {a.problem}{hint}"
-        )
-    gait_seconds = {p: gait_duration_s(profile, p) for p in PRIMITIVES}
-    plans = {m: plan_motion(learned.route.actions, forward_multiplier=multiplier, turn_calls=turn_calls, mode=m,
-                            heading=cfg.heading, counts=counts if m == cfg.motion else "fixed",
-                            per_call=per_call, cell_mm=cell_mm) for m in MODES}
-    estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
+    rc = robot_counts(cfg, profile, profile_path)
+    learned = learn_route(cfg, grid, on_attempt)
+    plans = plans_by_mode(cfg, learned.route.actions, rc)
+    estimates = {m: plan_duration_s(profile, steps) for m, steps in plans.items()}
     q_opt = exact_q(grid, cfg.gamma) if not grid.slippery or grid.n_states <= EXACT_MAX_STATES else None
     end_point = None
-    if per_call is not None:
-        end_point = end_point_error(plans[cfg.motion], learned.route.cells, per_call, cell_mm, cfg.heading)
-    return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
-                     inputs.profile_bytes, multiplier, turn_calls, q_opt, counts, cell_mm, per_call, end_point)
+    if rc.per_call is not None:
+        end_point = end_point_error(plans[cfg.motion], learned.route.cells, rc.per_call, rc.cell_mm, cfg.heading)
+    return RunResult(cfg, grid, learned, plans[cfg.motion], {p: gait_duration_s(profile, p) for p in PRIMITIVES},
+                     estimates, profile_path, inputs.profile_bytes, rc.forward_multiplier, rc.turn_calls, q_opt, rc.counts, rc.cell_mm,
+                     rc.per_call, end_point)
 
 
 def per_call_figures(profile) -> PerCall | None:
@@ -185,7 +213,7 @@ def plan_json(res: RunResult) -> dict:
         "shortest_length": grid.shortest_length(),
         "episodes_used": lc.episodes,
         "learning": {
-            "episodes": "block" if lc.restart_in_episode else "try",
+            "episodes": lc.episode,
             "steps_per_episode": lc.max_steps,
             "time_limit": lc.time_limit,
             "alpha": lc.alpha, "gamma": lc.gamma,
@@ -193,7 +221,7 @@ def plan_json(res: RunResult) -> dict:
             "ties": lc.ties, "init": lc.init, "seed": lc.seed, "slippery": grid.slippery,
             "env_steps": int(learned.history.steps.sum()),
             "successful_episodes": int(learned.history.success.sum()),
-            "attempts": [{"episodes": a.episodes, "init": a.init, "ok": a.problem is None,
+            "attempts": [{"episodes": a.episodes, "init": a.init, **_attempt_learner(a), "ok": a.problem is None,
                           "problem": a.problem} for a in learned.attempts],
             "exact": exact,
         },
@@ -212,6 +240,15 @@ def plan_json(res: RunResult) -> dict:
         "estimated_robot_seconds": round(res.estimates[res.cfg.motion], 3),
         "estimated_robot_seconds_by_mode": {m: round(v, 3) for m, v in res.estimates.items()},
     }
+
+
+def _attempt_learner(a) -> dict:
+    """How an attempt learned, beyond its start: alpha, epsilon and the directed learner's two aids."""
+    lc = a.learner
+    if lc is None:
+        return {}
+    return {"alpha": lc.alpha, "epsilon": {"min": lc.eps_min, "max": lc.eps_max, "decay": lc.eps_decay},
+            "restart_where_fell": lc.restart_where_fell, "replay": lc.replay}
 
 
 def dumps_json(obj, indent: int = 2, _level: int = 0) -> str:
@@ -236,6 +273,20 @@ def _csv(header, rows) -> str:
     return buf.getvalue()
 
 
+TRAINING_COLUMNS = ("attempt", "episode", "return", "steps", "epsilon", "success")
+
+
+def training_csv(learned: Learned) -> str:
+    """One row per episode of every attempt (1-based, as plan.json's `learning.attempts` lists them); the last
+    attempt is the one whose Q-table the run keeps."""
+    def rows():
+        for k, a in enumerate(learned.attempts, 1):
+            h = a.history if a.history is not None else learned.history
+            yield from zip([k] * len(h.ret), range(len(h.ret)), h.ret.tolist(), h.steps.tolist(),
+                           h.epsilon.tolist(), h.success.astype(int).tolist())
+    return _csv(TRAINING_COLUMNS, rows())
+
+
 def render(res: RunResult) -> tuple[dict, dict[str, bytes]]:
     """plan.json's content and every file of the run folder, in memory: a batch worker renders them, the
     driver writes them, so a run folder has the same bytes however it was made."""
@@ -243,16 +294,13 @@ def render(res: RunResult) -> tuple[dict, dict[str, bytes]]:
 
     grid, learned = res.grid, res.learned
     plan = plan_json(res)
-    h = learned.history
     files: dict[str, bytes] = {"plan.json": (dumps_json(plan) + "\n").encode()}
     npy = io.BytesIO()
     np.save(npy, learned.q)
     files["q_table.npy"] = npy.getvalue()
     # Python floats print their shortest exact form, so the CSVs read back bit for bit.
     files["q_table.csv"] = qtable_csv.render(learned.q, grid.shape[1])
-    t_rows = zip(range(len(h.ret)), h.ret.tolist(), h.steps.tolist(), h.epsilon.tolist(),
-                 h.success.astype(int).tolist())
-    files["training.csv"] = _csv(["episode", "return", "steps", "epsilon", "success"], t_rows).encode()
+    files["training.csv"] = training_csv(learned).encode()
     files["dataArray.h"] = render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
                                          map_rows=grid.rows).encode()
     # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.

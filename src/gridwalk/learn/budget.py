@@ -20,7 +20,7 @@ is a pure function of the config. A fixed `--episodes N` is one attempt.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,7 +28,7 @@ from gridwalk.grid import Grid
 from gridwalk.learn.qlearning import History, QLearningConfig, concat, start_state, train_chunk
 from gridwalk.route import Route, check_route, greedy_route
 
-FIRST_BUDGET = 500
+FIRST_BUDGET = QLearningConfig.episodes  # the paper's 500
 GROWTH = 4
 CHECK_MIN = 50  # the directed learner reads its route after 50, 100, ... episodes, later every 1/8 of the total
 
@@ -38,6 +38,7 @@ class Attempt:
     episodes: int
     init: str
     problem: str | None  # None = shortest and safe
+    history: History | None = field(default=None, repr=False, compare=False)  # its episodes, for the report
     learner: QLearningConfig | None = None  # what was trained (episodes = the budget used)
 
 
@@ -109,7 +110,7 @@ def learn(grid: Grid, base: QLearningConfig, episodes: int | str, cap: int, on_a
     for n, cfg, continuing in plan:
         q, hist, route, problem, used = _attempt(grid, cfg, n, continuing, chunk)
         cfg = dataclasses.replace(cfg, episodes=used)
-        attempts.append(Attempt(used, cfg.init, problem, cfg))
+        attempts.append(Attempt(used, cfg.init, problem, hist, cfg))
         if on_attempt:
             on_attempt(attempts[-1])
         if problem is None:

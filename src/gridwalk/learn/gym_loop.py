@@ -52,7 +52,7 @@ def gym_chunk(grid: Grid, cfg: QLearningConfig, q: np.ndarray, rng: np.ndarray, 
                     for x, b, x2, r2, t2 in reversed(path):  # the try once more, last transition first
                         _update(q, x, b, x2, r2, t2, cfg.alpha, cfg.gamma)
                     path.clear()
-                    if not cfg.restart_in_episode or n >= cfg.max_steps:
+                    if cfg.episode == "try" or n >= cfg.max_steps:
                         break
                     fell = cfg.restart_where_fell and terminated and r == 0.0
                     s, _ = env.reset(options={"state": s} if fell else None)
