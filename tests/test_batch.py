@@ -18,10 +18,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def tree(folder: Path) -> dict:
-    """Every file under folder -> its bytes, summary.csv without its timing column."""
+    """Every file under folder -> its bytes, summary.csv without its timing column (and without the batch's
+    manifest.json, which holds summary.csv's checksum)."""
     out = {}
     for p in sorted(folder.rglob("*")):
-        if p.is_file():
+        if p.is_file() and p.relative_to(folder) != Path("manifest.json"):
             data = p.read_bytes()
             if p.name == "summary.csv":
                 rows = list(csv.reader(data.decode().splitlines()))
@@ -136,7 +137,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_no_half_written_folder(tmp_path):
     time.sleep(1.0)
     os.killpg(p.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130 and err.decode().strip().endswith("error: interrupted"), err
+    assert p.returncode == 130 and err.decode().startswith("error: interrupted") and err.count(b"\n") == 1, err
     assert b"Traceback" not in err
     for _ in range(50):  # the fork server and resource tracker follow the driver out within moments
         ps = subprocess.run(["ps", "-o", "stat=", "-g", str(p.pid)], capture_output=True, text=True).stdout.split()
@@ -145,8 +146,5 @@ def test_ctrl_c_stops_the_workers_and_leaves_no_half_written_folder(tmp_path):
             break
         time.sleep(0.2)
     assert alive == []  # no worker left behind
-    out_dir = tmp_path / "o"
-    left = sorted(q.name for q in out_dir.iterdir()) if out_dir.exists() else []
-    assert all(not n.startswith(".") for n in left), left  # no temporary folder
-    for n in left:
-        assert (out_dir / n / "config.toml").exists() and (out_dir / n / "plan.json").exists()
+    assert not (tmp_path / "o").exists()  # the batch folder appears whole or not at all
+    assert [q.name for q in tmp_path.iterdir() if q.name.startswith(".")] == []  # no temporary folder left

@@ -82,13 +82,29 @@ def combinations(sweeps: dict[str, list]) -> list[dict]:
 
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
+RESERVED = ("summary.csv", "manifest.json")  # the batch folder's own files
 
 
-def folder_name(stem: str, swept: dict) -> str:
-    """`paper`, or `paper_seed-3_episodes-500` for a swept task; nothing outside [A-Za-z0-9._+-]."""
-    parts = [_UNSAFE.sub("_", stem).lstrip(".") or "map"]
-    parts += [f"{k}-{_UNSAFE.sub('_', str(v))}" for k, v in swept.items()]
-    return "_".join(parts)
+def folder_names(maps: list[str], combos: list[dict]) -> list[str]:
+    """One run folder name per map and sweep combination, in that order: the map's stem made safe
+    (runs.safe_name), never a batch file's name, then `_key-value` per swept key (values in [A-Za-z0-9._+-]);
+    `-2`, `-3`, ... keep them unique, even on a case-insensitive file system."""
+    from gridwalk.runs import NAME_MAX_BYTES, safe_name
+
+    names, used = [], set()
+    for m in maps:
+        stem = safe_name(Path(m).stem)
+        if stem.lower() in RESERVED:
+            stem = f"{stem}-map"
+        for combo in combos:
+            base = "_".join([stem, *(f"{k}-{_UNSAFE.sub('_', str(v))}" for k, v in combo.items())])
+            base = base.encode("utf-8", "surrogateescape")[:NAME_MAX_BYTES].decode("utf-8", "ignore")
+            name, k = base, 2
+            while name.lower() in used:
+                name, k = f"{base}-{k}", k + 1
+            used.add(name.lower())
+            names.append(name)
+    return names
 
 
 # ---- tasks --------------------------------------------------------------------------------------------
@@ -123,21 +139,17 @@ def plan_tasks(maps: list[str], base: RunConfig, sweeps: dict[str, list]) -> lis
     for cfg in checked:
         if cfg.profile not in profiles:
             profiles[cfg.profile] = pipeline.read_profile(cfg)
-    tasks, used, read = [], set(), {}
+    tasks, read = [], {}
+    names = iter(folder_names(maps, combos))
     for m in maps:
-        stem = Path(m).stem or "map"
         if m not in read:
             try:
                 read[m] = read_map(m), ""
             except UserError as e:
-                read[m] = None, str(e)
+                read[m] = None, " ".join(str(e).split())
         rows, err = read[m]
         for combo, cfg in zip(combos, checked):
-            name = base_name = folder_name(stem, combo)
-            k = 2
-            while name in used:
-                name, k = f"{base_name}-{k}", k + 1
-            used.add(name)
+            name = next(names)
             inputs = pipeline.Inputs(rows, *profiles[cfg.profile]) if rows is not None else None
             tasks.append(Task(len(tasks), m, name, combo, dataclasses.replace(cfg, map=m), inputs, err))
     return tasks
@@ -258,8 +270,8 @@ def _failed(task: Task, why: str) -> Outcome:
 
 def run_batch(tasks: list[Task], out: Path, *, jobs: int, backend: str = "process", address: str | None = None,
               progress=None, after_write=None) -> list[dict]:
-    """Runs every task, writes OUT/<run folder>/ for each solved one as it finishes and OUT/summary.csv at the
-    end; returns the summary rows in input order. `after_write(run_dir)` is called for each folder written (the
+    """Runs every task, writes out/<run folder>/ for each solved one as it finishes and out/summary.csv at the
+    end (out: the batch folder being written, cli's atomic_dir); returns the summary rows in input order. `after_write(run_dir)` is called for each folder written (the
     report), `progress(outcome)` after each task."""
     from gridwalk import pipeline
 
@@ -286,10 +298,7 @@ def run_batch(tasks: list[Task], out: Path, *, jobs: int, backend: str = "proces
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     w.writerows([r.get(c, "") for c in columns] for r in rows)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".summary.csv.tmp"
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, out / "summary.csv")
+    (out / "summary.csv").write_text(buf.getvalue(), encoding="utf-8")  # out: the batch's atomic folder
     return rows
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import time
@@ -91,12 +92,13 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
 def cmd_run(args) -> int:
     from gridwalk.config import resolve
     from gridwalk.grid import read_map
-    from gridwalk.runs import check_out_dir
+    from gridwalk.runs import check_out_dir, safe_name
 
     t0 = time.perf_counter()
     cfg = resolve(args.config, _overrides(args))
-    out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
-    check_out_dir(out)
+    out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
+    inputs = (cfg.map, cfg.profile, args.config)
+    check_out_dir(out, force=args.force, inputs=inputs)
     rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
     painter = None
     if not args.no_report:
@@ -117,7 +119,7 @@ def cmd_run(args) -> int:
         else:
             with console.status("learning ..."):
                 res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
-        plan = pipeline.write(res, out)
+        plan = pipeline.write(res, out, force=args.force, inputs=inputs)
         files = list(RUN_FILES)
         if painter is not None:
             drawn = painter.draw(out)
@@ -134,7 +136,7 @@ def cmd_batch(args) -> int:
     from gridwalk import batch
     from gridwalk.config import resolve
     from gridwalk.files import read_toml
-    from gridwalk.runs import check_out_dir
+    from gridwalk.runs import atomic_dir, check_out_dir
 
     if not args.maps:
         raise UserError("batch: give at least one map")
@@ -143,7 +145,8 @@ def cmd_batch(args) -> int:
     sweeps = batch.parse_sweeps(args.sweep, table)
     jobs = batch.default_jobs() if args.jobs is None else _positive("--jobs", args.jobs)
     out = Path(base.out or "runs/batch")
-    check_out_dir(str(out))
+    inputs = (*args.maps, base.profile, args.config)
+    check_out_dir(str(out), force=args.force, inputs=inputs)
     tasks = batch.plan_tasks(args.maps, base, sweeps)
     console = _console(args.quiet)
     progress = show = None
@@ -164,18 +167,25 @@ def cmd_batch(args) -> int:
     try:
         if progress is not None:
             progress.start()
-        rows = batch.run_batch(tasks, out, jobs=jobs, backend=args.backend, address=args.address,
-                               progress=show, after_write=after)
+        # The batch folder is one atomic folder: its run folders and summary.csv appear together.
+        with atomic_dir(out, kind="batch", force=args.force, inputs=inputs) as tmp:
+            rows = batch.run_batch(tasks, tmp, jobs=jobs, backend=args.backend, address=args.address,
+                                   progress=show, after_write=after)
     finally:
         if progress is not None:
             progress.stop()
     failed = sum(r["status"] != "ok" for r in rows)
+    what = "runs" if sweeps else "maps"
     if not args.quiet:
-        _say(f"{len(rows) - failed} of {len(rows)} runs solved; summary in {out / 'summary.csv'}")
+        _say(f"{len(rows) - failed} of {len(rows)} {what} solved; summary in {out / 'summary.csv'}")
     if failed:
-        print(f"error: {failed} of {len(rows)} runs failed (see {out / 'summary.csv'})", file=sys.stderr)
+        print(f"error: {failed} of {len(rows)} {what} failed (see {out / 'summary.csv'})", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
+
+
+FORCE_HELP = ("replace --out even if it holds files gridwalk did not write (never /, the home or current "
+              "folder, a folder with a .git or with the input files)")
 
 
 def _positive(flag: str, v: str) -> int:
@@ -196,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, report/ ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
+    run.add_argument("--force", action="store_true", help=FORCE_HELP)
     run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
@@ -214,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --backend ray: the cluster to join (e.g. auto, or ray://HEAD:10001); "
                             "default: RAY_ADDRESS, else a local Ray with --jobs CPUs")
     _add_run_flags(batch, skip=("--map",))
+    batch.add_argument("--force", action="store_true", help=FORCE_HELP)
     batch.add_argument("--report", action="store_true", help="also draw OUT/<map>/report/ for every solved map")
     batch.add_argument("--quiet", action="store_true", help="print nothing but errors")
     batch.set_defaults(func=cmd_batch)
@@ -230,6 +242,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _os_error(e: OSError) -> str:
+    """The environment refused (full disk, permissions, read-only file system ...): one line, no traceback."""
+    where = f" ({e.filename})" if e.filename else ""
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left on the device{where}; nothing was written"
+    return f"{e.strerror or e}{where}"
+
+
+def _quiet_stdout() -> None:
+    """After a failed write to stdout, the interpreter's final flush would fail again: point it at /dev/null."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def _print_notes(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
     if issubclass(category, Note):
         print(f"note: {' '.join(str(message).split())}", file=sys.stderr)
@@ -238,7 +268,11 @@ def _print_notes(message, category, filename, lineno, file=None, line=None, _def
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    from gridwalk.runs import install_signal_handlers
+
+    if argv is None:
+        argv = sys.argv[1:]
+        install_signal_handlers()  # SIGTERM and SIGHUP clean up like Ctrl-C (only for the real command)
     with warnings.catch_warnings():
         warnings.simplefilter("default", Note)  # each note once
         warnings.showwarning = _print_notes
@@ -246,20 +280,35 @@ def main(argv=None) -> int:
 
 
 def _main(argv) -> int:
+    from gridwalk.runs import Terminated
+
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
             raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return code
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line
         print(f"error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
+        print("error: interrupted; nothing half-written was left", file=sys.stderr)
         return 130
+    except Terminated as t:
+        import signal
+
+        print(f"error: stopped by {signal.Signals(t.signum).name}; nothing half-written was left", file=sys.stderr)
+        return 128 + t.signum
     except BrokenPipeError:
+        _quiet_stdout()
         return 1
+    except OSError as e:
+        if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG) and e.filename is None:
+            _quiet_stdout()  # most likely stdout itself (`> /dev/full`)
+        print(f"error: {' '.join(_os_error(e).split())}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as e:  # a bug of ours: still one line, the traceback on request
         if os.environ.get("GRIDWALK_DEBUG"):
             raise

@@ -314,15 +314,16 @@ def render(res: RunResult) -> tuple[dict, dict[str, bytes]]:
     return plan, files
 
 
-def write_files(files: dict[str, bytes], out: str | Path) -> None:
-    """A run folder from render()'s files, atomically."""
-    with atomic_dir(out) as tmp:
+def write_files(files: dict[str, bytes], out: str | Path, force: bool = False, inputs=()) -> None:
+    """A run folder from render()'s files, atomically (gridwalk.runs: it replaces only a folder gridwalk wrote,
+    or --force)."""
+    with atomic_dir(out, kind="run", force=force, inputs=inputs) as tmp:
         for name, data in files.items():
-            (tmp / name).write_bytes(data)
+            (tmp / name).write_bytes(data)  # plain writes: a full disk is an OSError with its errno
 
 
-def write(res: RunResult, out: str) -> dict:
+def write(res: RunResult, out: str, force: bool = False, inputs=()) -> dict:
     """The run folder, atomically; returns plan.json's content."""
     plan, files = render(res)
-    write_files(files, out)
+    write_files(files, out, force, inputs)
     return plan

@@ -24,7 +24,7 @@ def work(tmp_path, monkeypatch):
 
 def test_plan_writes_a_route_less_run_folder(work, capsys):
     assert main(["calibrate", "plan", "--out", "cal"]) == 0
-    assert sorted(p.name for p in (work / "cal").iterdir()) == ["config.toml", "dataArray.h", "plan.json", "robot.toml"]
+    assert sorted(p.name for p in (work / "cal").iterdir()) == ["config.toml", "dataArray.h", "manifest.json", "plan.json", "robot.toml"]
     plan = json.loads((work / "cal" / "plan.json").read_text())
     assert plan["kind"] == "calibration" and plan["map"] is None and plan["actions"] == [] == plan["cells"]
     steps = [(s["primitive"], s["count"]) for s in plan["motion"]]

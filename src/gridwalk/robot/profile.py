@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import warnings
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -38,6 +39,11 @@ JOINT_NAMES = ("alpha", "beta", "gamma")
 # Leg layout: front legs 0 and 2, left legs 0 and 1 (docs/interfaces.md).
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
+# A profile's name: a letter, then letters, digits, `_`, `-` or `.`, at most 64 in all (it goes into C).
+NAME_RULE = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
+# The shortest servo tick the UNO firmware keeps: simavr measured 55 % move-time error at 1 ms and 0.67 % (the
+# same as at 20 ms) from 2 ms up (bench/bench_tick.py, docs/benchmarks.md).
+TICK_MS_MIN = 2
 
 # The robot profiles ship in the package (in a checkout, robots/ holds symlinks to them).
 DEFAULT_PROFILE: Path = Path(str(resources.files("gridwalk.robot") / "profiles" / "paper_quadruped.toml"))
@@ -194,6 +200,9 @@ class _Reader:
                 raise self.fail(key, "is missing")
             return default
         v = self.t[key]
+        big = _huge_int(v)
+        if big is not None:
+            raise self.fail(key, f"is too large ({big} digits)")
         if isinstance(v, dict):
             v = self._unwrap(key, v)
         return v
@@ -268,6 +277,15 @@ class _Reader:
         extra = sorted(set(self.t) - self.used)
         if extra:
             raise self.fail(extra[0], "is not a known field (misspelt?)")
+
+
+def _huge_int(v) -> int | None:
+    """The digits of an integer in v (a value, list or value table) beyond 64 bits, else None: such a number
+    cannot be a robot figure, and float() of it would overflow."""
+    if isinstance(v, int) and not isinstance(v, bool):
+        return len(str(abs(v))) if abs(v) >= 2 ** 63 else None
+    items = v.values() if isinstance(v, dict) else v if isinstance(v, list) else ()
+    return next((d for d in map(_huge_int, items) if d is not None), None)
 
 
 def _range(r: _Reader, key: str, v, lo, hi, lo_open: bool) -> None:
@@ -350,6 +368,8 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     top = _Reader(where, doc, "", facts)
     top.used.add("schema")
     name = top.string("name")
+    if not NAME_RULE.fullmatch(name):
+        raise top.fail("name", f"must be a letter then letters, digits, '_', '-' or '.', at most 64, got {name[:80]!r}")
     description = top.string("description", default="")
 
     g = top.sub("geometry")
@@ -412,7 +432,7 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         turn_angle_deg=gt.number("turn_angle_deg", lo=0, hi=90, lo_open=True),
         body_move_ms=gt.integer("body_move_ms", lo=1, hi=60000),
         foot_sub_move_ms=gt.integer("foot_sub_move_ms", lo=1, hi=60000),
-        tick_ms=gt.integer("tick_ms", lo=1, hi=1000),
+        tick_ms=gt.integer("tick_ms", lo=TICK_MS_MIN, hi=1000),
     )
     gt.done()
 
