@@ -4,9 +4,9 @@
    and --jobs 2;
 2. the Gymnasium-loop learner (`--learner gymnasium`) against the compiled one on identical work (same map,
    config and random numbers; the Q-tables are checked equal): environment steps per second;
-3. big maps: the whole `gridwalk run` process (warm compile cache, every output written) to a shortest learned
-   route on random 256, 512 and 1024 maps with 20, 25 and 30 % holes, start and goal in opposite corners (the
-   longest routes).
+3. big maps: the whole `gridwalk run` process (warm compile cache, every output written; without and with the
+   report's figures) to a shortest learned route on random 256, 512 and 1024 maps with 20, 25 and 30 % holes,
+   start and goal in opposite corners (the longest routes).
 
 Not a test: `.venv/bin/python bench/bench_scale.py [--maps 200] [--sizes 256 512 1024] [--holes 0.2 0.25 0.3]`.
 """
@@ -105,12 +105,14 @@ def big_maps(sizes, holes, work: Path) -> list[tuple[str, str]]:
             path = work / f"big{size}_{p}.txt"
             path.write_text("\n".join(random_map(size, p, size, corners=True)) + "\n")
             run_dir = work / f"run{size}_{p}"
-            t = timed([*GRIDWALK, "run", "--map", str(path), "--out", str(run_dir)], work)
+            t = timed([*GRIDWALK, "run", "--map", str(path), "--out", str(run_dir), "--no-report"], work)
+            t_report = timed([*GRIDWALK, "run", "--map", str(path), "--out", str(run_dir) + "r"], work)
             try:
                 plan = json.loads((run_dir / "plan.json").read_text())
-                what = (f"{t:.1f} s; route {plan['route_length']} = shortest {plan['shortest_length']}, "
-                        f"{plan['episodes_used']} episodes; q_table.csv "
-                        f"{(run_dir / 'q_table.csv').stat().st_size / 1e6:.0f} MB")
+                ok = plan["route_length"] == plan["shortest_length"] and (Path(str(run_dir) + "r") / "report").is_dir()
+                what = (f"{t:.1f} s ({t_report:.1f} s with report/); route {plan['route_length']}"
+                        f"{' = ' if ok else ' != '}shortest {plan['shortest_length']}, {plan['episodes_used']} "
+                        f"episodes; q_table.csv {(run_dir / 'q_table.csv').stat().st_size / 1e6:.0f} MB")
             except FileNotFoundError:
                 what = f"{t:.1f} s; FAILED (no plan.json)"
             out.append((f"`gridwalk run`, {size}×{size}, {round(p * 100)} % holes, corner to corner", what))
