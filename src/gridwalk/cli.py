@@ -89,6 +89,22 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
              "robot.toml"]
 
 
+def _start_painter(args):
+    """The report's helper process, started as soon as the input is known to be good, so that it imports
+    matplotlib on the other core while this one learns (gridwalk.report.painter); None with --no-report or
+    without matplotlib."""
+    if args.no_report or os.environ.get("GRIDWALK_NO_REPORT", "") not in ("", "0"):
+        return None
+    from gridwalk.report import available
+    from gridwalk.report.build import NOT_AVAILABLE
+    from gridwalk.report.painter import Painter
+
+    if not available():
+        print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+        return None
+    return Painter.start()
+
+
 def cmd_run(args) -> int:
     from gridwalk.config import resolve
     from gridwalk.grid import read_map
@@ -99,17 +115,8 @@ def cmd_run(args) -> int:
     out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
     inputs = (cfg.map, cfg.profile, args.config)
     check_out_dir(out, force=args.force, inputs=inputs)
-    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
-    painter = None
-    if not args.no_report:
-        from gridwalk.report import available
-        from gridwalk.report.build import NOT_AVAILABLE
-        from gridwalk.report.painter import Painter
-
-        if available():
-            painter = Painter.start()  # imports matplotlib on the other core while this one learns
-        else:
-            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    rows = read_map(cfg.map)  # bad input fails here, before the report's helper is started
+    painter = _start_painter(args)
     try:
         from gridwalk import pipeline
 
@@ -207,7 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
     run.add_argument("--force", action="store_true", help=FORCE_HELP)
-    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--no-report", action="store_true",
+                     help="do not draw RUN_DIR/report/ (figures, report.html); GRIDWALK_NO_REPORT=1 makes it the default")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 
@@ -239,6 +247,9 @@ def build_parser() -> argparse.ArgumentParser:
     firmware.register(sub)
     calibrate_cli.register(sub)
     report_cli.register(sub)
+    from gridwalk.link import cli as link_cli
+
+    link_cli.register(sub)
     return p
 
 
@@ -285,7 +296,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
         code = int(args.func(args) or 0)
         sys.stdout.flush()
         return code

@@ -1,4 +1,5 @@
-"""avr-gcc builds: the paper plan and a 256-step plan within half the UNO's flash and SRAM; any valid
+"""avr-gcc builds: the paper plan and a 256-step plan within 75 % of the UNO's flash and half its SRAM (the
+budget with the serial link in; static SRAM, the stack needs the rest); any valid
 plan's header compiles; a header whose arrays disagree with its lengths does not."""
 import random
 
@@ -8,7 +9,8 @@ from fwhelpers import header_for, make, random_plan
 
 from gridwalk import firmware as fwmod
 
-BUDGET_FLASH, BUDGET_SRAM = (n // 2 for n in fwmod.memory())
+# with the serial link in: 75 % of the flash, half the SRAM (static; the stack needs the rest)
+BUDGET_FLASH, BUDGET_SRAM = fwmod.memory()[0] * 3 // 4, fwmod.memory()[1] // 2
 
 
 def _build(tmp_path, plan_dir, profile_dir, *extra):
