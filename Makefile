@@ -35,6 +35,7 @@ test: apt venv
 bench: venv
 	$(BIN)/python bench/bench_run.py
 	$(BIN)/python bench/bench_maps.py
+	$(BIN)/python bench/bench_scale.py
 
 # 1000 fault-injected streams into the virtual robot (about an hour on 2 cores; docs/benchmarks.md)
 bench-link: apt venv

@@ -7,26 +7,25 @@ import csv
 import dataclasses
 import io
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gridwalk import __version__
+from gridwalk import __version__, qtable_csv
 from gridwalk.config import AUTO, RunConfig, to_toml_dict
 from gridwalk.errors import UserError
 from gridwalk.export.data_array import render_header
-from gridwalk.grid import ACTIONS, Grid, make_grid, read_map
+from gridwalk.grid import Grid, make_grid, read_map
 from gridwalk.learn.budget import Learned, learn
-from gridwalk.learn.exact import value_iteration
-from gridwalk.learn.qlearning import QLearningConfig
+from gridwalk.learn.exact import exact_q
+from gridwalk.learn.qlearning import QLearningConfig, train_chunk
 from gridwalk.motion import MODES, MotionStep, PerCall, call_totals, end_point_error, plan_motion, whole_calls
 from gridwalk.primitives import PRIMITIVES
 from gridwalk.route import table1_coords
 from gridwalk.runs import atomic_dir
 
-EXACT_MAX_STATES = 65_536  # value iteration for the report only on maps up to 256 x 256
+EXACT_MAX_STATES = 65_536  # slippery maps: value iteration for the report only up to 256 x 256
 
 
 @dataclass(frozen=True)
@@ -38,6 +37,7 @@ class RunResult:
     gait_seconds: dict[str, float]
     estimates: dict[str, float]  # robot seconds per motion mode
     profile_path: Path
+    profile_bytes: bytes  # the profile file as read: robot.toml of the run folder
     forward_multiplier: int
     turn_calls: tuple[int, int]
     q_optimal: np.ndarray | None
@@ -98,9 +98,19 @@ def robot_counts(cfg: RunConfig, profile, profile_path) -> RobotCounts:
     return RobotCounts(multiplier, tuple(profile.turn_calls_per_90), counts, cell_mm, per_call)
 
 
+def training_loop(learner: str):
+    """The loop that trains: the compiled kernel, or the same algorithm through the Gymnasium API."""
+    if learner == "gymnasium":
+        from gridwalk.learn.gym_loop import gym_chunk
+
+        return gym_chunk
+    return train_chunk
+
+
 def learn_route(cfg: RunConfig, grid: Grid, on_attempt=None) -> Learned:
     """The learned route, or a UserError saying why there is no safe shortest one."""
-    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt)
+    learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt,
+                    chunk=training_loop(cfg.learner))
     if not learned.ok:
         a = learned.attempts[-1]
         hint = "; try --episodes auto" if cfg.episodes != AUTO else f" (cap --max-episodes {cfg.max_episodes})"
@@ -119,24 +129,47 @@ def plans_by_mode(cfg: RunConfig, actions, rc: RobotCounts) -> dict[str, list[Mo
                            per_call=rc.per_call, cell_mm=rc.cell_mm) for m in MODES}
 
 
-def compute(cfg: RunConfig, on_attempt=None, rows=None) -> RunResult:
-    """rows: the map's rows given directly (the Python API), instead of reading cfg.map."""
-    from gridwalk.robot import DEFAULT_PROFILE, gait_duration_s, load_profile, plan_duration_s
+@dataclass(frozen=True)
+class Inputs:
+    """What a run reads from files, read once: a batch driver reads them and ships them to its workers."""
 
-    grid = make_grid(read_map(cfg.map) if rows is None else tuple(rows), slippery=cfg.slippery,
-                     source=f"map {cfg.map}")
-    profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
-    profile = load_profile(str(profile_path))
+    rows: tuple[str, ...]
+    profile: object  # RobotProfile
+    profile_path: Path
+    profile_bytes: bytes
+
+
+def read_profile(cfg: RunConfig) -> tuple[object, Path, bytes]:
+    """(RobotProfile, its path, the file's bytes) of a run."""
+    from gridwalk.robot import DEFAULT_PROFILE, load_profile
+
+    path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
+    profile = load_profile(str(path))
+    return profile, path, path.read_bytes()
+
+
+def read_inputs(cfg: RunConfig, rows=None) -> Inputs:
+    return Inputs(read_map(cfg.map) if rows is None else tuple(rows), *read_profile(cfg))
+
+
+def compute(cfg: RunConfig, on_attempt=None, rows=None, inputs: Inputs | None = None) -> RunResult:
+    """rows: the map's rows given directly (the Python API), instead of reading cfg.map; inputs: everything read
+    already (a batch worker)."""
+    from gridwalk.robot import gait_duration_s, plan_duration_s
+
+    inputs = inputs or read_inputs(cfg, rows)
+    grid = make_grid(inputs.rows, slippery=cfg.slippery, source=f"map {cfg.map}")
+    profile, profile_path = inputs.profile, inputs.profile_path
     rc = robot_counts(cfg, profile, profile_path)
     learned = learn_route(cfg, grid, on_attempt)
     plans = plans_by_mode(cfg, learned.route.actions, rc)
     estimates = {m: plan_duration_s(profile, steps) for m, steps in plans.items()}
-    q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
+    q_opt = exact_q(grid, cfg.gamma) if not grid.slippery or grid.n_states <= EXACT_MAX_STATES else None
     end_point = None
     if rc.per_call is not None:
         end_point = end_point_error(plans[cfg.motion], learned.route.cells, rc.per_call, rc.cell_mm, cfg.heading)
     return RunResult(cfg, grid, learned, plans[cfg.motion], {p: gait_duration_s(profile, p) for p in PRIMITIVES},
-                     estimates, profile_path, rc.forward_multiplier, rc.turn_calls, q_opt, rc.counts, rc.cell_mm,
+                     estimates, profile_path, inputs.profile_bytes, rc.forward_multiplier, rc.turn_calls, q_opt, rc.counts, rc.cell_mm,
                      rc.per_call, end_point)
 
 
@@ -188,7 +221,7 @@ def plan_json(res: RunResult) -> dict:
             "ties": lc.ties, "init": lc.init, "seed": lc.seed, "slippery": grid.slippery,
             "env_steps": int(learned.history.steps.sum()),
             "successful_episodes": int(learned.history.success.sum()),
-            "attempts": [{"episodes": a.episodes, "init": a.init, "ok": a.problem is None,
+            "attempts": [{"episodes": a.episodes, "init": a.init, **_attempt_learner(a), "ok": a.problem is None,
                           "problem": a.problem} for a in learned.attempts],
             "exact": exact,
         },
@@ -207,6 +240,15 @@ def plan_json(res: RunResult) -> dict:
         "estimated_robot_seconds": round(res.estimates[res.cfg.motion], 3),
         "estimated_robot_seconds_by_mode": {m: round(v, 3) for m, v in res.estimates.items()},
     }
+
+
+def _attempt_learner(a) -> dict:
+    """How an attempt learned, beyond its start: alpha, epsilon and the directed learner's two aids."""
+    lc = a.learner
+    if lc is None:
+        return {}
+    return {"alpha": lc.alpha, "epsilon": {"min": lc.eps_min, "max": lc.eps_max, "decay": lc.eps_decay},
+            "restart_where_fell": lc.restart_where_fell, "replay": lc.replay}
 
 
 def dumps_json(obj, indent: int = 2, _level: int = 0) -> str:
@@ -245,32 +287,43 @@ def training_csv(learned: Learned) -> str:
     return _csv(TRAINING_COLUMNS, rows())
 
 
-def write(res: RunResult, out: str, force: bool = False, inputs=()) -> dict:
-    """The run folder, atomically (gridwalk.runs: it replaces only a folder gridwalk wrote, or --force);
-    returns plan.json's content."""
+def render(res: RunResult) -> tuple[dict, dict[str, bytes]]:
+    """plan.json's content and every file of the run folder, in memory: a batch worker renders them, the
+    driver writes them, so a run folder has the same bytes however it was made."""
     import tomli_w
 
     grid, learned = res.grid, res.learned
     plan = plan_json(res)
+    files: dict[str, bytes] = {"plan.json": (dumps_json(plan) + "\n").encode()}
+    npy = io.BytesIO()
+    np.save(npy, learned.q)
+    files["q_table.npy"] = npy.getvalue()
+    # Python floats print their shortest exact form, so the CSVs read back bit for bit.
+    files["q_table.csv"] = qtable_csv.render(learned.q, grid.shape[1])
+    files["training.csv"] = training_csv(learned).encode()
+    files["dataArray.h"] = render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
+                                         map_rows=grid.rows).encode()
+    # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.
+    files["map.txt"] = ("\n".join(grid.rows) + "\n").encode()
+    files["robot.toml"] = res.profile_bytes
+    resolved = to_toml_dict(res.cfg)
+    resolved.pop("out", None)
+    resolved.update(map="map.txt", profile="robot.toml")
+    text = "# gridwalk run config, fully resolved: `gridwalk run THIS_FILE --out DIR` reproduces the run.\n"
+    files["config.toml"] = (text + tomli_w.dumps(resolved)).encode()
+    return plan, files
+
+
+def write_files(files: dict[str, bytes], out: str | Path, force: bool = False, inputs=()) -> None:
+    """A run folder from render()'s files, atomically (gridwalk.runs: it replaces only a folder gridwalk wrote,
+    or --force)."""
     with atomic_dir(out, kind="run", force=force, inputs=inputs) as tmp:
-        (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
-        npy = io.BytesIO()  # saved through a plain write, so a full disk is an OSError with its errno
-        np.save(npy, learned.q)
-        (tmp / "q_table.npy").write_bytes(npy.getvalue())
-        # Python floats print their shortest exact form, so the CSVs read back bit for bit.
-        n_cols = grid.shape[1]
-        q_rows = ([s, s // n_cols, s % n_cols, *v] for s, v in enumerate(learned.q.tolist()))
-        (tmp / "q_table.csv").write_text(_csv(["state", "row", "col", *ACTIONS], q_rows), encoding="utf-8")
-        (tmp / "training.csv").write_text(training_csv(learned), encoding="utf-8")
-        (tmp / "dataArray.h").write_text(
-            render_header(learned.route.actions, plan["cells"], plan["coords"], res.steps,
-                          map_rows=grid.rows), encoding="utf-8")
-        # The folder reproduces itself: its own copy of the map and the robot profile, the config beside them.
-        (tmp / "map.txt").write_text("\n".join(grid.rows) + "\n", encoding="utf-8")
-        shutil.copyfile(res.profile_path, tmp / "robot.toml")
-        resolved = to_toml_dict(res.cfg)
-        resolved.pop("out", None)
-        resolved.update(map="map.txt", profile="robot.toml")
-        text = "# gridwalk run config, fully resolved: `gridwalk run THIS_FILE --out DIR` reproduces the run.\n"
-        (tmp / "config.toml").write_text(text + tomli_w.dumps(resolved), encoding="utf-8")
+        for name, data in files.items():
+            (tmp / name).write_bytes(data)  # plain writes: a full disk is an OSError with its errno
+
+
+def write(res: RunResult, out: str, force: bool = False, inputs=()) -> dict:
+    """The run folder, atomically; returns plan.json's content."""
+    plan, files = render(res)
+    write_files(files, out, force, inputs)
     return plan
