@@ -14,6 +14,7 @@ per block (`episode="block"`). With `episode="try"` it is the tutorial reading: 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,11 @@ class QLearningConfig:
     episode: str = "block"  # "block": the authors' max_steps blocks with restarts; "try": one try per episode
     time_limit: int = 100  # steps of one try in a block: Gymnasium's TimeLimit for FrozenLake-v1
     seed: int = 0
+    # Two aids of auto's directed learner on big maps (learn/budget.py), off for the paper: a try that ends in a
+    # hole is followed by one from the cell it fell from (as a walker put back on the floor), not from S; and
+    # after each try its transitions are replayed once, last to first (values travel back along the try).
+    restart_where_fell: bool = False
+    replay: bool = False
 
 
 @dataclass(frozen=True)
@@ -54,9 +60,11 @@ class History:
     success: np.ndarray  # bool: reached the goal at least once
 
 
-def epsilon_schedule(cfg: QLearningConfig) -> np.ndarray:
-    """eps(e) = eps_min + (eps_max - eps_min) * exp(-decay * e), vectorised (one exp per episode is slow)."""
-    e = np.arange(cfg.episodes, dtype=np.float64)
+def epsilon_schedule(cfg: QLearningConfig, first: int = 0, count: int | None = None) -> np.ndarray:
+    """eps(e) = eps_min + (eps_max - eps_min) * exp(-decay * e) for episodes first .. first+count-1 (default: all),
+    vectorised (one exp per episode is slow)."""
+    n = cfg.episodes - first if count is None else count
+    e = np.arange(first, first + n, dtype=np.float64)
     return cfg.eps_min + (cfg.eps_max - cfg.eps_min) * np.exp(-cfg.eps_decay * e)
 
 
@@ -67,12 +75,14 @@ def initial_q(grid: Grid, cfg: QLearningConfig) -> np.ndarray:
     unlearn an optimism of 1 in every cell (Wiewiora 2003: the same as potential-based shaping)."""
     if cfg.init == "heuristic":
         n_rows, n_cols = grid.shape
-        r, c = np.divmod(np.arange(grid.n_states), n_cols)
         gr, gc = grid.goal
+        rows, cols = np.arange(n_rows), np.arange(n_cols)
+        power = cfg.gamma ** np.arange(n_rows + n_cols, dtype=np.float64)  # one power per distance
         q = np.empty((grid.n_states, 4))
         for a, (dr, dc) in enumerate(MOVES):
-            dist = np.abs(np.clip(r + dr, 0, n_rows - 1) - gr) + np.abs(np.clip(c + dc, 0, n_cols - 1) - gc)
-            q[:, a] = cfg.gamma ** dist
+            dist = (np.abs(np.clip(rows + dr, 0, n_rows - 1) - gr)[:, None]
+                    + np.abs(np.clip(cols + dc, 0, n_cols - 1) - gc)[None, :])
+            q[:, a] = power[dist.reshape(-1)]
     else:
         q = np.full((grid.n_states, 4), 1.0 if cfg.init == "optimistic" else 0.0)
     q[grid.terminal] = 0.0  # nothing follows a hole or the goal
@@ -118,9 +128,22 @@ def _greedy(q, s, random_ties, rng):
     return best
 
 
+def _update(q, s, a, s2, r, done, alpha, gamma):
+    """The Q-learning update of one transition."""
+    if done:
+        target = r
+    else:
+        target = r + gamma * max(q[s2, 0], q[s2, 1], q[s2, 2], q[s2, 3])
+    q[s, a] += alpha * (target - q[s, a])
+
+
 def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps, time_limit,
-           restart_in_episode, random_ties, rng, ret, steps, success):
+           restart_in_episode, random_ties, restart_where_fell, replay, rng, ret, steps, success):
     n_out = next_state.shape[2]
+    n_path = time_limit if replay else 0
+    path_s = np.empty(n_path, dtype=np.int64)  # this try's transitions, for the replay
+    path_a = np.empty(n_path, dtype=np.int64)
+    path_s2 = np.empty(n_path, dtype=np.int64)
     for e in range(eps.shape[0]):
         s = start
         t_in_try = 0
@@ -136,20 +159,25 @@ def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps,
             s2 = next_state[s, a, k]
             r = reward[s2]
             done = terminal[s2]
-            if done:
-                target = r
-            else:
-                target = r + gamma * max(q[s2, 0], q[s2, 1], q[s2, 2], q[s2, 3])
-            q[s, a] += alpha * (target - q[s, a])
+            _update(q, s, a, s2, r, done, alpha, gamma)
+            if replay:
+                path_s[t_in_try] = s
+                path_a[t_in_try] = a
+                path_s2[t_in_try] = s2
             total += r
             n += 1
             t_in_try += 1
             if r > 0.0:
                 won = True
-            if done or t_in_try >= time_limit:
+            if done or t_in_try >= time_limit or n >= max_steps:
+                if replay:
+                    for i in range(t_in_try - 1, -1, -1):
+                        x2 = path_s2[i]
+                        _update(q, path_s[i], path_a[i], x2, reward[x2], terminal[x2], alpha, gamma)
                 if not restart_in_episode:
                     break
-                s = start
+                if not (restart_where_fell and done and r == 0.0):
+                    s = start  # else: the next try starts from the cell the agent fell from
                 t_in_try = 0
             else:
                 s = s2
@@ -158,26 +186,44 @@ def _train(next_state, terminal, reward, start, q, eps, alpha, gamma, max_steps,
         success[e] = won
 
 
-def _run(loop, grid: Grid, cfg: QLearningConfig):
-    q = initial_q(grid, cfg)
-    eps = epsilon_schedule(cfg)
-    n = eps.shape[0]
-    ret = np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    success = np.zeros(n, dtype=np.bool_)
-    rng = np.array([np.uint64(cfg.seed & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
+def start_state(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(Q before learning, the random stream) of a run: what `train_chunk` carries from one call to the next."""
+    return initial_q(grid, cfg), np.array([np.uint64(cfg.seed & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
+
+
+def _chunk(loop, grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
+    eps = epsilon_schedule(cfg, first, count)
+    ret = np.zeros(count)
+    steps = np.zeros(count, dtype=np.int64)
+    success = np.zeros(count, dtype=np.bool_)
     with np.errstate(over="ignore"):  # splitmix64 wraps on purpose
         loop(grid.next_state, grid.terminal, grid.reward, np.int64(grid.state(grid.start)), q, eps,
              float(cfg.alpha), float(cfg.gamma), np.int64(cfg.max_steps), np.int64(cfg.time_limit),
-             cfg.episode == "block", cfg.ties == "random", rng, ret, steps, success)
-    return q, History(ret=ret, steps=steps, epsilon=eps, success=success)
+             cfg.episode == "block", cfg.ties == "random", bool(cfg.restart_where_fell), bool(cfg.replay),
+             rng, ret, steps, success)
+    return History(ret=ret, steps=steps, epsilon=eps, success=success)
 
 
-def train(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
-    """Q-learning on grid with cfg: the compiled loop (about 30 M environment steps/s here)."""
-    return _run(compiled(_train, (_uniform, _greedy)), grid, cfg)
+def train_chunk(grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
+    """Episodes first .. first+count-1, updating q and rng in place: calls in a row equal one long call."""
+    return _chunk(compiled(_train, (_uniform, _greedy, _update)), grid, cfg, q, rng, first, count)
+
+
+def reference_chunk(grid: Grid, cfg: QLearningConfig, q, rng, first: int, count: int) -> History:
+    """`train_chunk` run by CPython: slow, for tests of the kernel."""
+    return _chunk(_train, grid, cfg, q, rng, first, count)
+
+
+def concat(parts: list[History]) -> History:
+    return History(*(np.concatenate(xs) for xs in zip(*(dataclasses.astuple(h) for h in parts))))
+
+
+def train(grid: Grid, cfg: QLearningConfig, chunk=train_chunk) -> tuple[np.ndarray, History]:
+    """Q-learning on grid with cfg: by default the compiled loop (about 30 M environment steps/s here)."""
+    q, rng = start_state(grid, cfg)
+    return q, chunk(grid, cfg, q, rng, 0, cfg.episodes)
 
 
 def train_reference(grid: Grid, cfg: QLearningConfig) -> tuple[np.ndarray, History]:
     """The same loop run by CPython: slow, for tests of the kernel."""
-    return _run(_train, grid, cfg)
+    return train(grid, cfg, reference_chunk)
