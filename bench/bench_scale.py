@@ -54,6 +54,30 @@ def timed(cmd, cwd) -> float:
     return time.perf_counter() - t0
 
 
+def _spin(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i % 7
+    return s
+
+
+def machine_speedup() -> tuple[str, str]:
+    """What two processes gain on this machine right now: the ceiling of any --jobs 2 figure (other work on a
+    shared machine takes its share of the cores)."""
+    import multiprocessing
+
+    n = 4_000_000
+    t0 = time.perf_counter()
+    _spin(n), _spin(n)
+    t1 = time.perf_counter() - t0
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_spin, [1, 1])  # started
+        t0 = time.perf_counter()
+        pool.map(_spin, [n, n])
+        t2 = time.perf_counter() - t0
+    return ("the machine: 2 processes of a pure CPU loop / 1 (the ceiling of the next figure)", f"{t1 / t2:.2f}×")
+
+
 def batch_rates(n_maps: int, work: Path) -> list[tuple[str, str]]:
     rng = np.random.default_rng(1)
     names = []
@@ -69,6 +93,7 @@ def batch_rates(n_maps: int, work: Path) -> list[tuple[str, str]]:
                for n in names)
     ok = sum(1 for line in (work / "b1" / "summary.csv").read_text().splitlines()[1:] if ",ok," in line)
     return [
+        machine_speedup(),
         (f"batch, {n_maps} random 8×8–16×16 maps, `--jobs 1`", f"{n_maps / t1:.1f} maps/s ({t1:.1f} s, {ok} solved)"),
         (f"batch, the same maps, `--jobs 2`", f"{n_maps / t2:.1f} maps/s ({t2:.1f} s); run folders equal: {same}"),
         ("batch speed-up, `--jobs 2` / `--jobs 1`", f"{t1 / t2:.2f}×"),

@@ -298,6 +298,7 @@ def run_batch(tasks: list[Task], out: Path, *, jobs: int, backend: str = "proces
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     w.writerows([r.get(c, "") for c in columns] for r in rows)
+    out.mkdir(parents=True, exist_ok=True)
     (out / "summary.csv").write_text(buf.getvalue(), encoding="utf-8")  # out: the batch's atomic folder
     return rows
 
