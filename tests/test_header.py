@@ -109,3 +109,13 @@ def test_both_headers_share_one_preamble(tmp_path, first):
                                        "int main(void) { return gw_plan_prim[0] + GW_GAIT_STAND - GW_PRIM_COUNT; }\n")
     subprocess.run([gpp, "-std=c++11", "-Wall", "-Wextra", "-Werror", "-I", str(tmp_path), "-o",
                     str(tmp_path / "both"), str(tmp_path / "both.cpp")], check=True)
+
+
+def test_comment_text_cannot_close_the_top_comment():
+    """Every line of a header's top comment goes through the one escape rule (c_file), the calibration title too."""
+    from gridwalk.export.data_array import render_plan_header
+    from gridwalk.motion import MotionStep
+
+    text = render_plan_header([MotionStep("forward", 2, 0, "x */ #define EVIL 1")], title="a */ b\n#include <x>")
+    top = text[:text.index("#ifndef")]
+    assert top.count("*/") == 1 and top.rstrip().endswith("*/") and "\n#" not in top

@@ -105,7 +105,7 @@ static const int16_t gw_route_coords[GW_ROUTE_LEN + 1][2] GW_PROGMEM = {{
 def render_plan_header(steps, title: str) -> str:
     """dataArray.h of a plan without a map route (a calibration run): GW_ROUTE_LEN 0, no route arrays."""
     counts = _check_steps(steps)
-    title = " ".join(str(title).replace("*/", "* /").split())  # one comment line, never closing the comment
+    title = " ".join(str(title).split())  # one comment line (c_file escapes it like every comment line)
     comment = (_WHAT + f"{title}\n"
                + f"Motion plan ({len(steps)} steps, {sum(counts)} gait calls):\n{_plan_lines(steps)}")
     body = f"""{_defines(1)}

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gridwalk.export.cgen import c_array as _arr
 from gridwalk.export.cescape import c_escape
+from gridwalk.export.cgen import c_array as _arr
 from gridwalk.export.cgen import c_file
 from gridwalk.export.cgen import c_float as _f
 from gridwalk.robot.gaits import GAIT_NAMES, all_gaits
