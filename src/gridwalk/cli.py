@@ -89,6 +89,22 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
              "robot.toml"]
 
 
+def _start_painter(args):
+    """The report's helper process, started as soon as the input is known to be good, so that it imports
+    matplotlib on the other core while this one learns (gridwalk.report.painter); None with --no-report or
+    without matplotlib."""
+    if args.no_report or os.environ.get("GRIDWALK_NO_REPORT", "") not in ("", "0"):
+        return None
+    from gridwalk.report import available
+    from gridwalk.report.build import NOT_AVAILABLE
+    from gridwalk.report.painter import Painter
+
+    if not available():
+        print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+        return None
+    return Painter.start()
+
+
 def cmd_run(args) -> int:
     from gridwalk.config import resolve
     from gridwalk.grid import read_map
@@ -98,18 +114,9 @@ def cmd_run(args) -> int:
     cfg = resolve(args.config, _overrides(args))
     out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
     inputs = (cfg.map, cfg.profile, args.config)
-    check_out_dir(out, force=args.force, inputs=inputs)
-    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
-    painter = None
-    if not args.no_report:
-        from gridwalk.report import available
-        from gridwalk.report.build import NOT_AVAILABLE
-        from gridwalk.report.painter import Painter
-
-        if available():
-            painter = Painter.start()  # imports matplotlib on the other core while this one learns
-        else:
-            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    check_out_dir(out, force=args.force, inputs=inputs, kind="run")
+    rows = read_map(cfg.map)  # bad input fails here, before the report's helper is started
+    painter = _start_painter(args)
     try:
         from gridwalk import pipeline
 
@@ -132,106 +139,70 @@ def cmd_run(args) -> int:
     return 0
 
 
-SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
-                   "seconds", "error")
-
-
-BATCH_RESERVED = ("summary.csv", "manifest.json")
-
-
-def batch_names(maps) -> list[str]:
-    """One folder name per map: its stem made safe (runs.safe_name), never a batch file's name, unique even on a
-    case-insensitive file system."""
-    from gridwalk.runs import safe_name
-
-    names, used = [], set()
-    for m in maps:
-        stem = safe_name(Path(m).stem)
-        if stem.lower() in BATCH_RESERVED:
-            stem = f"{stem}-map"
-        name, k = stem, 2
-        while name.lower() in used:
-            name, k = f"{stem}-{k}", k + 1
-        used.add(name.lower())
-        names.append(name)
-    return names
-
-
 def cmd_batch(args) -> int:
-    import csv
-    import io
-
+    from gridwalk import batch
     from gridwalk.config import resolve
+    from gridwalk.files import read_toml
     from gridwalk.runs import atomic_dir, check_out_dir
 
     if not args.maps:
         raise UserError("batch: give at least one map")
-    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
+    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out}, tables=("sweep",))
+    table = read_toml(args.config, f"config {args.config}").get("sweep") if args.config else None
+    sweeps = batch.parse_sweeps(args.sweep, table)
+    jobs = batch.default_jobs() if args.jobs is None else _positive("--jobs", args.jobs)
     out = Path(base.out or "runs/batch")
     inputs = (*args.maps, base.profile, args.config)
-    check_out_dir(str(out), force=args.force, inputs=inputs)
-    rows: list = []
+    check_out_dir(str(out), force=args.force, inputs=inputs, kind="batch")
+    tasks = batch.plan_tasks(args.maps, base, sweeps)
     console = _console(args.quiet)
-    progress = None
+    progress = show = None
     if console is not None:
         from rich.progress import Progress
 
         progress = Progress(console=console, transient=True)
-        progress.start()
-        progress.add_task("maps", total=len(args.maps))
+        bar = progress.add_task("maps", total=len(tasks))
+
+        def show(o) -> None:
+            progress.update(bar, advance=1, description=f"{o.row['status']:5s} {o.row['run folder']}")
+    after = None
+    if args.report:
+        from gridwalk.report import write as write_report
+
+        def after(run_dir) -> None:  # in the driver, once the run folder is written
+            write_report(run_dir)
     try:
+        if progress is not None:
+            progress.start()
         # The batch folder is one atomic folder: its run folders and summary.csv appear together.
         with atomic_dir(out, kind="batch", force=args.force, inputs=inputs) as tmp:
-            failed = _batch_maps(args.maps, base, tmp, rows, progress, args.report)
-            buf = io.StringIO()
-            csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
-            (tmp / "summary.csv").write_text(buf.getvalue(), encoding="utf-8")
+            rows = batch.run_batch(tasks, tmp, jobs=jobs, backend=args.backend, address=args.address,
+                                   progress=show, after_write=after)
     finally:
         if progress is not None:
             progress.stop()
+    failed = sum(r["status"] != "ok" for r in rows)
+    what = "runs" if sweeps else "maps"
     if not args.quiet:
-        _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+        _say(f"{len(rows) - failed} of {len(rows)} {what} solved; summary in {out / 'summary.csv'}")
     if failed:
-        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
+        print(f"error: {failed} of {len(rows)} {what} failed (see {out / 'summary.csv'})", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
 
 
-def _batch_maps(maps, base, tmp: Path, rows: list, progress, report: bool) -> int:
-    import dataclasses
-
-    from gridwalk import pipeline
-    from gridwalk.config import validate
-    from gridwalk.grid import read_map
-
-    failed = 0
-    task = progress.task_ids[0] if progress is not None else None
-    for m, name in zip(maps, batch_names(maps)):
-        t0 = time.perf_counter()
-        try:
-            res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
-            plan = pipeline.write(res, str(tmp / name))
-            if report:
-                from gridwalk.report import write as write_report
-
-                write_report(tmp / name)
-            rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
-                         plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
-        except UserError as e:
-            failed += 1
-            try:  # the size of a map that parses but cannot be solved
-                grid_rows = read_map(m)
-                n_rows, n_cols = len(grid_rows), len(grid_rows[0])
-            except UserError:
-                n_rows = n_cols = ""
-            rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
-        if progress is not None:
-            progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")
-    return failed
-
-
 FORCE_HELP = ("replace --out even if it holds files gridwalk did not write (never /, the home or current "
               "folder, a folder with a .git or with the input files)")
+
+
+def _positive(flag: str, v: str) -> int:
+    try:
+        n = int(v)
+    except ValueError:
+        raise UserError(f"{flag}: {v!r} is not a whole number") from None
+    if not 1 <= n <= 4096:
+        raise UserError(f"{flag}: {n} is out of range (want 1..4096)")
+    return n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -243,13 +214,24 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
     run.add_argument("--force", action="store_true", help=FORCE_HELP)
-    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--no-report", action="store_true",
+                     help="do not draw RUN_DIR/report/ (figures, report.html); GRIDWALK_NO_REPORT=1 makes it the default")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
     batch.add_argument("maps", nargs="*", help="map files")
-    batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
+    batch.add_argument("--config", default=None, help="a run config TOML applied to every map "
+                       "(its [sweep] table sweeps like --sweep)")
+    batch.add_argument("--sweep", action="append", metavar="KEY=VALUES",
+                       help="run every map with each value: seed=0..9, episodes=500,2000 (repeat for a cross "
+                            "product; summary.csv gets a column per key)")
+    batch.add_argument("--jobs", default=None, metavar="N", help="parallel workers (default: the machine's cores)")
+    batch.add_argument("--backend", default="process", choices=("process", "ray"),
+                       help="process: a pool on this machine; ray: tasks on Ray, needs gridwalk[ray] (default process)")
+    batch.add_argument("--address", default=None, metavar="ADDR",
+                       help="with --backend ray: the cluster to join (e.g. auto, or ray://HEAD:10001); "
+                            "default: RAY_ADDRESS, else a local Ray with --jobs CPUs")
     _add_run_flags(batch, skip=("--map",))
     batch.add_argument("--force", action="store_true", help=FORCE_HELP)
     batch.add_argument("--report", action="store_true", help="also draw OUT/<map>/report/ for every solved map")
@@ -265,6 +247,9 @@ def build_parser() -> argparse.ArgumentParser:
     firmware.register(sub)
     calibrate_cli.register(sub)
     report_cli.register(sub)
+    from gridwalk.link import cli as link_cli
+
+    link_cli.register(sub)
     return p
 
 
@@ -311,7 +296,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
         code = int(args.func(args) or 0)
         sys.stdout.flush()
         return code

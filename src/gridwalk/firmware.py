@@ -316,7 +316,7 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
     out.mkdir(parents=True, exist_ok=True)
     sim = harness(build_dir)
     cmd = [str(sim), str(elf), "--trace", str(out / "trace.csv"), "--log", str(out / "serial.log"),
-           "--summary", str(out / "summary.json"), "--limit-ms", str(limit_ms)]
+           "--summary", str(out / "summary.json"), "--limit-ms", str(limit_ms), "--end-on-line", "done"]
     if send_start_ms is not None:
         cmd += ["--send", f"{send_start_ms}:start"]
     cmd += extra or []
@@ -441,8 +441,10 @@ def flash(run_path: str, port: str, baud: int | None = None, dry_run: bool = Fal
         raise UserError("avrdude not found (apt-get install avrdude)")
     r = run_tool(cmd, cwd=fwdir)
     if r.returncode != 0:
-        lines = [ln.strip() for ln in (r.stderr + r.stdout).splitlines() if ln.strip()]
-        why = next((ln for ln in reversed(lines) if "error" in ln.lower() or "can't" in ln.lower()),
+        lines = [ln.strip() for ln in (r.stderr + r.stdout).splitlines()
+                 if ln.strip() and "thank you" not in ln.lower()]
+        words = ("error", "can't", "cannot", "not ", "fail", "timeout", "denied")
+        why = next((ln for ln in lines if any(w in ln.lower() for w in words)),
                    lines[-1] if lines else f"exit status {r.returncode}")
         raise UserError(f"avrdude failed on {port}: {why}")
     print(f"flashed {hexf} ({_b(top)} B) to {port}")
@@ -459,7 +461,56 @@ def _cmd_build(args) -> int:
     return 0
 
 
+def _sim_pty(args) -> int:
+    """`gridwalk firmware sim RUN_DIR --pty`: the built ELF in simavr with its UART on a pty, until Ctrl-C."""
+    import signal
+    import sys
+    import time
+
+    from gridwalk.link.virtual import VirtualRobot
+
+    if not 0 <= args.realtime < float("inf"):
+        raise UserError(f"--realtime: {args.realtime} is not a factor >= 0")
+    if args.limit_ms is not None and not 0 < args.limit_ms <= LIMIT_MS_MAX:
+        raise UserError(f"--limit-ms: {args.limit_ms} is not a number of milliseconds in (0, {LIMIT_MS_MAX:.0f}]")
+    run = _run_dir(args.run_dir)
+    out = (run / "firmware").resolve()
+    elf = out / f"{SKETCH}.elf"
+    if not elf.is_file():
+        raise UserError(f"{elf} not found: run `gridwalk firmware build {args.run_dir}` first")
+    extra: list[str] = []
+    for r in args.reset_at or []:
+        if not 0 < r < float("inf"):
+            raise UserError(f"--reset-at: {r} is not a positive number of milliseconds")
+        extra += ["--reset-at", str(float(r))]
+    vr = VirtualRobot(elf, out / "virtual", harness(out / "build"), realtime=args.realtime,
+                      limit_ms=args.limit_ms or 3.6e7, extra=tuple(extra)).start()
+    print(vr.port, flush=True)  # the first line: the port to stream to
+    speed = "as fast as it goes" if args.realtime == 0 else f"at most {args.realtime:g}x real time"
+    print(f"virtual robot: {elf.name} in simavr ({speed}); PCA9685 trace, serial log and EEPROM in {vr.out}; "
+          f"Ctrl-C stops it", file=sys.stderr, flush=True)
+    stop = {"now": False}
+
+    def _stop(*_):
+        stop["now"] = True
+
+    old = signal.signal(signal.SIGTERM, _stop)
+    try:
+        while vr.alive() and not stop["now"]:
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        s = vr.stop()
+    print(f"virtual robot stopped after {s.get('sim_ms', 0) / 1000:.1f} s simulated, "
+          f"{s.get('pca9685', {}).get('bursts', 0)} pose bursts", file=sys.stderr)
+    return 0
+
+
 def _cmd_sim(args) -> int:
+    if args.pty:
+        return _sim_pty(args)
     if args.limit_ms is not None and not 0 < args.limit_ms <= LIMIT_MS_MAX:
         raise UserError(f"--limit-ms: {args.limit_ms} is not a number of milliseconds in (0, {LIMIT_MS_MAX:.0f}]")
     sim(args.run_dir, limit_ms=args.limit_ms)
@@ -486,6 +537,13 @@ def register(subparsers) -> None:
     s = sub.add_parser("sim", help="run the built firmware in simavr; trace and log into RUN_DIR/firmware/sim/")
     s.add_argument("run_dir", metavar="RUN_DIR")
     s.add_argument("--limit-ms", type=float, default=None, help="simulated time limit (default: plan time + margin)")
+    s.add_argument("--pty", action="store_true",
+                   help="a virtual robot: the UART on a pseudo-terminal (its path is the first line) for "
+                        "`gridwalk stream`, until Ctrl-C; trace, log and EEPROM in RUN_DIR/firmware/virtual/")
+    s.add_argument("--realtime", type=float, default=1.0,
+                   help="with --pty: at most this many times real time (0: as fast as simavr goes; default 1)")
+    s.add_argument("--reset-at", type=float, action="append", metavar="MS",
+                   help="with --pty: reset the MCU at this simulated ms (repeatable)")
     s.set_defaults(func=_cmd_sim)
     f = sub.add_parser("flash", help="upload RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude")
     f.add_argument("run_dir", metavar="RUN_DIR")

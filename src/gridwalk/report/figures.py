@@ -55,6 +55,13 @@ def _title(fig, text, sub=None):
                  color="#444444")
 
 
+def _axtitle(ax, text, fontsize=10.5):
+    """A title above the axes' top left corner. Placed as plain text: set_title would measure the tick labels
+    of every axes to find its height, a fifth of a figure's drawing time."""
+    ax.text(0.0, 1.0, text, transform=ax.transAxes, ha="left", va="bottom", fontsize=fontsize,
+            linespacing=1.3, clip_on=False)
+
+
 def save(fig, path) -> None:
     """PNG, with the pixel size the figure says (no tight crop: tests and pages rely on it)."""
     fig.savefig(path, format="png", dpi=DPI, pil_kwargs={"compress_level": 2})
@@ -103,10 +110,11 @@ def training(run: RunFolder):
         th = _thin(len(ep))
         top_ax.plot(ep[th], ret[th], color=SKY, lw=0.8, label="each episode")
         top_ax.plot(ep, _moving_average(ret, w), color=BLUE, lw=2.2, label=f"mean of the last {w}")
+        top_ax.set_ylim(0, max(1.0, float(ret.max()) * 1.05) if len(ret) else 1.0)
         meta = attempts_meta[k - 1] if 0 < k <= len(attempts_meta) else {}
         verdict = "greedy route shortest and safe ✓" if meta.get("ok", True) else "route not shortest: retried"
-        top_ax.set_title(f"attempt {k}: {len(ep)} episodes, {meta.get('init', '?')} start — {verdict}",
-                         loc="left", fontsize=10 if n == 1 else 8.5)
+        _axtitle(top_ax, f"attempt {k}: {len(ep)} episodes, {meta.get('init', '?')} start — {verdict}",
+                 fontsize=10 if n == 1 else 8.5)
         bottom.plot(ep, _moving_average(ok, w), color=GREEN, lw=2.2, label=f"success: episodes reaching G (last {w})")
         bottom.plot(ep, eps, color=VERMILION, lw=1.8, ls="--", label="epsilon = chance of a random move")
         bottom.set_ylim(-0.03, 1.05)
@@ -145,11 +153,9 @@ def _map_axes(ax, shape):
 
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=10, integer=True))
-    if max(n_rows, n_cols) <= 32:  # cell borders
-        ax.set_xticks(np.arange(-0.5, n_cols, 1.0), minor=True)
-        ax.set_yticks(np.arange(-0.5, n_rows, 1.0), minor=True)
-        ax.grid(which="minor", color="white", lw=1.2)
-        ax.tick_params(which="minor", length=0)
+    if max(n_rows, n_cols) <= 32:  # cell borders, as two line collections (minor ticks cost 2 ms each)
+        ax.vlines(np.arange(0.5, n_cols - 1, 1.0), -0.5, n_rows - 0.5, colors="white", lw=1.2, zorder=3.5)
+        ax.hlines(np.arange(0.5, n_rows - 1, 1.0), -0.5, n_cols - 0.5, colors="white", lw=1.2, zorder=3.5)
     for s in ("top", "right"):
         ax.spines[s].set_visible(True)
 
@@ -242,16 +248,16 @@ def grid(run: RunFolder):
     left.imshow(np.ma.masked_array(np.ones(hole.shape), mask=~hole), cmap=ListedColormap([HOLE]), extent=ext,
                 origin="upper", interpolation="nearest", zorder=3)
     _start_goal(left, run, big)
-    left.set_title("What was learned: the value of each cell" +
-                   ("\nand the greedy action (arrow); dark = obstacle H" if big <= ARROW_MAX_SIDE
-                    else "\n(dark = obstacle H)"), loc="left")
+    _axtitle(left, "What was learned: the value of each cell" +
+             ("\nand the greedy action (arrow); dark = obstacle H" if big <= ARROW_MAX_SIDE
+              else "\n(dark = obstacle H)"))
     _map_axes(left, run.shape)
 
     # Right: the route the robot walks.
     right.imshow(np.where(hole, 1, 0), cmap=ListedColormap([FREE, HOLE]), extent=ext, origin="upper",
                  interpolation="nearest", vmin=0, vmax=1)
     xy = _xy(run.plan["cells"], n_rows)
-    lw = max(1.0, min(4.0, 0.12 * cell_pt))
+    lw = max(2.0, min(4.0, 0.12 * cell_pt))
     right.plot(xy[:, 0], xy[:, 1], color=BLUE, lw=lw, zorder=4, solid_capstyle="round",
                label=f"route: {len(xy) - 1} moves")
     if 1 < len(xy) <= 4 * LABEL_MAX_CELLS:
@@ -270,7 +276,7 @@ def grid(run: RunFolder):
     notes = []
     if turns:
         tx, ty = np.array([t[0] for t in turns]), np.array([t[1] for t in turns])
-        right.scatter(tx, ty, s=(0.26 * cell_pt) ** 2 if big <= 32 else 16, marker="o", facecolor=ORANGE,
+        right.scatter(tx, ty, s=(0.26 * cell_pt) ** 2 if big <= 32 else 14, marker="o", facecolor=ORANGE,
                       edgecolor=BLACK, lw=0.8, zorder=7, label=f"turns on the spot: {len(turns)}")
         if numbered:
             seen: dict[tuple, int] = {}
@@ -283,13 +289,13 @@ def grid(run: RunFolder):
     heading = run.plan.get("heading", "Down")
     angle = {"Up": 0, "Left": 90, "Down": 180, "Right": 270}[heading]
     sx, sy = xy[0]
-    right.scatter([sx], [sy], s=(0.3 * cell_pt) ** 2 if big <= 32 else 40, marker=(3, 0, angle),
+    right.scatter([sx], [sy], s=(0.3 * cell_pt) ** 2 if big <= 32 else 90, marker=(3, 0, angle),
                   color=VERMILION, edgecolor=BLACK, lw=0.6, zorder=8, label=f"the robot faces {heading} at the start")
     heading = run.plan.get("heading", "Down")
     mode = run.plan.get("motion_mode", "heading")
     what = "it turns where the route changes direction" if mode == "heading" else \
         "the authors' way: turn, walk, turn back"
-    right.set_title(f"What the robot will do: the route, (x,y) per cell;\n{what}", loc="left")
+    _axtitle(right, f"What the robot will do: the route, (x,y) per cell;\n{what}")
     # Legend and the list of turns below the right panel, in the figure's bottom margin.
     w_in, h_in = fig.get_size_inches()
     x_in = L + side + gap + (side - pw) / 2
@@ -432,7 +438,7 @@ def firmware(run: RunFolder):
         ax.set_xlim(0, 100)
         ax.set_xticks([0, 50, 100])
         ax.set_xlabel("% of the ATmega328P")
-        ax.set_title("size", loc="left")
+        _axtitle(ax, "size")
         x += 2.4 + 1.5
     if sim:
         ax = _box(fig, x, B, W - x - 0.3, H)
@@ -454,7 +460,7 @@ def firmware(run: RunFolder):
         if "poses" in chk:
             verdict += (f"; {chk['poses']:,} of {chk['expected_poses']:,} servo poses, at most "
                         f"{chk.get('max_count_diff')} PWM counts off the plan")
-        ax.set_title(f"step log of the ELF in simavr against the plan\n{verdict}", loc="left", fontsize=9.5)
+        _axtitle(ax, f"step log of the ELF in simavr against the plan\n{verdict}", fontsize=9.5)
         ax.grid(axis="x", alpha=0.3)
         _prim_legend(fig, {p for p in prims} | {s["primitive"] for s in run.plan["motion"]}, {}, 0.02)
     return fig
@@ -462,52 +468,128 @@ def firmware(run: RunFolder):
 
 # ------------------------------------------------------------------------------------------------ twin
 
+def _stat(v, key):
+    """(mean, std) of a per-call figure in either of twin.json's forms: {"forward_mm": m, "forward_mm_std": s}
+    (the nominal run) or {"dx_mm": {"mean": m, "std": s}} (over the trials)."""
+    alias = {"forward_mm": "dx_mm", "lateral_mm": "dy_mm", "yaw_deg": "yaw_deg"}[key]
+    if isinstance(v.get(alias), dict):
+        return float(v[alias]["mean"]), float(v[alias]["std"])
+    return float(v.get(key, 0.0)), float(v.get(f"{key}_std", 0.0))
+
+
 def twin(run: RunFolder):
-    """Trial end points and per-call figures from twin/twin.json (issue G's twin), when it has them."""
+    """The MuJoCo twin (twin/twin.json of `gridwalk twin`): where the walk ends around the goal cell (every
+    randomised trial, or the one nominal run) and what one gait call does, mean ± std."""
     Figure = _mpl()
     tw = run.twin or {}
-    trials = tw.get("trials") or {}
-    ends = np.asarray(trials.get("end_points_cm") or trials.get("end_points") or [], dtype=float).reshape(-1, 2)
-    per_call = tw.get("per_call") or {}
-    panels = (["scatter"] if len(ends) else []) + (["calls"] if per_call else [])
-    if not panels:
+    trials = tw.get("trials") if isinstance(tw.get("trials"), dict) else None
+    goal = tw.get("goal_xy_mm")
+    if trials and trials.get("end_points_cm"):
+        ends = np.asarray(trials["end_points_cm"], dtype=float).reshape(-1, 2)
+        reached = np.asarray(trials.get("reached") or [True] * len(ends), dtype=bool)[: len(ends)]
+    elif tw.get("end_xy_mm") and goal:
+        ends = (np.asarray(tw["end_xy_mm"], dtype=float)[:2] - np.asarray(goal, dtype=float)[:2]).reshape(1, 2) / 10
+        reached = np.array([bool(tw.get("reached_goal"))])
+    else:
+        ends, reached = np.empty((0, 2)), np.empty(0, dtype=bool)
+    per_call = {**(tw.get("per_call") or {}), **((trials or {}).get("per_call") or {})}  # trials' when they have it
+    if not len(ends) and not per_call:
         return None
-    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
-    for ax, p in zip(axes, panels):
-        if p == "scatter":
-            reached = np.asarray(trials.get("reached") or [True] * len(ends), dtype=bool)[: len(ends)]
-            ax.scatter(ends[reached, 0], ends[reached, 1], s=18, color=GREEN, label="reached the goal cell")
-            ax.scatter(ends[~reached, 0], ends[~reached, 1], s=22, marker="x", color=VERMILION, label="missed")
-            ax.scatter([0], [0], s=160, marker="*", color=YELLOW, edgecolor=BLACK, zorder=5,
-                       label="goal cell centre")
-            half = float(tw.get("cell_cm", trials.get("cell_cm", 45.5))) / 2
-            ax.add_patch(_rect(-half, -half, 2 * half, 2 * half))
-            ax.set_aspect("equal")
-            ax.set_xlabel("end-point error x (cm)")
-            ax.set_ylabel("end-point error y (cm)")
-            rate = trials.get("success_rate")
-            ax.set_title(f"Twin trials: end points around the goal"
-                         f"{'' if rate is None else f' (success {100 * float(rate):.0f} %)'}", loc="left")
-            ax.legend(frameon=False, fontsize=8)
-        else:
-            names = list(per_call)
-            vals = [per_call[n] for n in names]
-            disp = [float(v.get("forward_mm", v.get("displacement_mm", 0.0)) if isinstance(v, dict) else 0.0)
-                    for v in vals]
-            yaw = [float(v.get("yaw_deg", 0.0)) if isinstance(v, dict) else 0.0 for v in vals]
-            x = np.arange(len(names))
-            ax.bar(x - 0.2, disp, width=0.4, color=BLUE, label="forward (mm)")
-            ax2 = ax.twinx()
-            ax2.bar(x + 0.2, yaw, width=0.4, color=ORANGE, label="yaw (deg)")
-            ax.set_xticks(x, [n.replace("_", " ") for n in names])
-            ax.set_ylabel("forward per call (mm)")
-            ax2.set_ylabel("yaw per call (deg)")
-            ax.set_title("Twin: displacement and yaw per gait call", loc="left")
+    W, B, H, top = 11.0, 0.75, 3.6, 1.15
+    fig = Figure(figsize=(W, B + H + top))
+    n = f"{trials['n']} randomised trials (seed {trials.get('seed')})" if trials else "the nominal run"
+    _title(fig, "Digital twin: the plan walked in MuJoCo before the robot walks it",
+           f"{n}, {tw.get('driver', 'python')} driver; gridwalk twin RUN_DIR")
+    x = 0.9
+    if len(ends):
+        ax = _box(fig, x, B, H, H)
+        half = float(tw.get("cell_cm", 45.5)) / 2
+        from matplotlib.patches import Ellipse, Rectangle
+
+        ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=True, fc="#f4f4f4", ec=BLACK, ls="--",
+                               lw=1.0, label="the goal cell"))
+        ax.scatter(ends[reached, 0], ends[reached, 1], s=22, color=GREEN, zorder=4,
+                   label=f"reached the goal cell ({int(reached.sum())})")
+        ax.scatter(ends[~reached, 0], ends[~reached, 1], s=30, marker="x", color=VERMILION, zorder=4,
+                   label=f"missed ({int((~reached).sum())})")
+        ell = (trials or {}).get("end_point")
+        if ell and goal:
+            cx, cy = (np.asarray(ell["mean_mm"], dtype=float) - np.asarray(goal, dtype=float)[:2]) / 10
+            a, b = (2 * float(v) / 10 for v in ell["semi_axes_mm"])
+            ax.add_patch(Ellipse((cx, cy), a, b, angle=float(ell["angle_deg"]), fill=False, ec=BLUE, lw=1.8,
+                                 zorder=5, label="90 % of end points"))
+        ax.scatter([0], [0], s=120, marker="*", color=YELLOW, edgecolor=BLACK, zorder=6, label="goal centre")
+        lim = max(half * 1.6, float(np.abs(ends).max()) * 1.15 if len(ends) else 0.0)
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x: along the columns (cm)")
+        ax.set_ylabel("y: towards the top row (cm)")
+        rate = (trials or {}).get("success_rate")
+        _axtitle(ax, "where the walk ends, around the goal" +
+                 (f"\n{100 * float(rate):.0f} % of the trials reach the goal cell" if rate is not None
+                  else f"\noutcome: {tw.get('outcome', '?').replace('_', ' ')}"))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, fontsize=8.5)
+        x += H + 2.6
+    if per_call:
+        names = [p for p in PRIM_COLOUR if p in per_call]
+        stats = {k: [_stat(per_call[p], k) for p in names] for k in ("forward_mm", "yaw_deg")}
+        w = (W - x - 0.3 - 1.0) / 2
+        for i, (k, label) in enumerate((("forward_mm", "forward per call (mm)"), ("yaw_deg", "yaw per call (°, + left)"))):
+            ax = _box(fig, x + i * (w + 1.0), B, w, H)
+            mean = [m for m, _ in stats[k]]
+            std = [sd for _, sd in stats[k]]
+            ax.bar(range(len(names)), mean, yerr=std, capsize=4, color=[PRIM_COLOUR[p] for p in names])
+            ax.axhline(0, color=BLACK, lw=0.8)
+            ax.set_xticks(range(len(names)), [p.replace("turn_", "turn ") for p in names], fontsize=8.5,
+                          rotation=20)
+            ax.set_ylabel(label)
+            ax.grid(axis="y", alpha=0.3)
+            if i == 0:
+                _axtitle(ax, "one gait call, mean ± std")
     return fig
 
 
-def _rect(x, y, w, h):
-    from matplotlib.patches import Rectangle
+# ------------------------------------------------------------------------------------------------ trials
 
-    return Rectangle((x, y), w, h, fill=False, ec=BLACK, ls="--", lw=1.2, label="goal cell")
+def trials(run: RunFolder):
+    """Real trials in the paper's form (Fig. 6): success per forward multiplier with exact 95 % intervals, the
+    distance model's prediction and the recommended multiplier (gridwalk.calibrate.trials.summarise)."""
+    Figure = _mpl()
+    s = run.trials_summary
+    rows = s["multipliers"]
+    W, B, H, top = 10.0, 0.75, 3.3, 1.05
+    fig = Figure(figsize=(W, B + H + top))
+    _title(fig, "Trials on the floor: how often each forward multiplier reached the goal (the paper's Fig. 6)",
+           f"bars: share of trials that reached the goal; whiskers: exact {100 * s['level']:.0f} % binomial "
+           f"interval; {s['cell_cm']:g} cm cells")
+    ax = _box(fig, 0.85, B, W - 0.85 - 2.6, H)
+    m = np.array([r["multiplier"] for r in rows])
+    rate = np.array([r["rate"] for r in rows])
+    lo = np.array([r["interval"][0] for r in rows])
+    hi = np.array([r["interval"][1] for r in rows])
+    best = s["recommended"]
+    colours = [GREEN if x == best else SKY for x in m]
+    ax.bar(m, rate, width=0.65, color=colours, edgecolor=[BLACK if x == best else "none" for x in m], lw=1.5,
+           label="observed share reached")
+    ax.errorbar(m, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor=BLACK, capsize=4, lw=1.2,
+                label=f"{100 * s['level']:.0f} % interval")
+    for x, r in zip(m, rows):
+        ax.text(x, 1.04, f"{r['reached']}/{r['trials']}", ha="center", va="bottom", fontsize=8.5)
+    d = s.get("distance_model")
+    if d:
+        xs = sorted(int(k) for k in d["success"])
+        ax.plot(xs, [d["success"][str(k)] for k in xs], color=VERMILION, marker="o", lw=1.8,
+                label="distance model:\nP(error < half a cell)")
+        m_all = sorted(set(m.tolist()) | set(xs))
+    else:
+        m_all = m.tolist()
+    ax.set_xticks(m_all)
+    ax.set_ylim(0, 1.15)
+    ax.set_xlabel("forward multiplier (forward-creep calls per cell)")
+    ax.set_ylabel("share of trials reaching the goal")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, fontsize=8.5)
+    ax.text(1.02, 0.35, f"recommended: {best}\n(the highest lower\nend of its interval)", transform=ax.transAxes,
+            ha="left", va="top", fontsize=9, color=BLACK)
+    return fig
