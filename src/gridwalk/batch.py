@@ -200,7 +200,7 @@ def _process_pool(tasks, done, jobs, address):
     mask = getattr(signal, "pthread_sigmask", None)
     old = mask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else None
     try:
-        ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+        ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_sigint)
         pending = {ex.submit(run_task, t): t for t in tasks}
     finally:
         if mask:
@@ -223,6 +223,12 @@ def _process_pool(tasks, done, jobs, address):
             p.terminate()
         ex.shutdown(wait=True, cancel_futures=True)
         raise
+
+
+def _ignore_sigint() -> None:
+    """A worker's first act: Ctrl-C is the driver's to handle (it stops the workers), even where the blocked
+    mask was not inherited."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _ray(tasks, done, jobs, address):
