@@ -12,8 +12,22 @@ def test_show(capsys):
     assert main(["robot", "show", str(DEFAULT_PROFILE)]) == 0
     out = capsys.readouterr().out
     for words in ("paper_quadruped", "L0 86.60", "height0 96.55", "gamma0 11.70", "body radius 84.85",
-                  "PCA9685 0x40 at 60 Hz", "forward     4.90 s", "turn_left   2.70 s", "dx +105.00 mm",
-                  "yaw +20.00 deg", "left 10, right 9", "forward multiplier 9", "cell 455 mm"):
+                  "PCA9685 0x40 at 60 Hz", "forward     6.14 s", "turn_left   3.18 s", "dx +105.00 mm",
+                  "yaw +14.00 deg", "left 14, right 13", "forward multiplier 9", "cell 455 mm",
+                  "servo speed limit 420 deg/s (600 deg/s no-load x 0.7 load derating)",
+                  "gait set 'standard' of standard, paper: ik exact", "peak 408 deg/s (+3% margin)",
+                  "lengthened 20 of 37 moves (ms): lift LR 100->140"):
+        assert words in out
+    assert "NOT FOR THE ROBOT" not in out
+
+
+def test_show_paper_set(capsys):
+    assert main(["robot", "show", "--gait-set", "paper"]) == 0
+    out = capsys.readouterr().out
+    for words in ("forward     4.90 s", "turn_left   2.70 s", "yaw +20.00 deg", "left 10, right 9",
+                  "ik paper, servo limits NOT kept", "peak 710 deg/s",
+                  "NOT FOR THE ROBOT: gait 'forward': 20 of 29 moves faster than the servos' 420 deg/s",
+                  "leaves the exact linkage's reach"):
         assert words in out
 
 
@@ -23,13 +37,13 @@ def test_poses_csv(capsys):
     s = gait_poses(load_profile(), "forward")
     assert rows[0] == ["t_ms"] + [f"deg{j}" for j in range(12)] + [f"count{j}" for j in range(12)]
     assert len(rows) == len(s) + 1
-    assert float(rows[-1][0]) == 4900.0 and [int(c) for c in rows[-1][13:]] == [375] * 12
+    assert float(rows[-1][0]) == 6140.0 and [int(c) for c in rows[-1][13:]] == [375] * 12
 
 
 def test_poses_table_and_count(capsys):
     assert main(["robot", "poses", "turn_right", "--profile", str(DEFAULT_PROFILE), "--count", "2"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("# turn_right x2") and "5.400 s" in out[0]
+    assert out[0].startswith("# turn_right x2") and "6.360 s" in out[0]
     assert len(out) == 2 + len(gait_poses(load_profile(), "turn_right", 2))
 
 
@@ -43,6 +57,7 @@ def test_export(tmp_path, capsys):
     (["robot", "show", "/nonexistent/robot.toml"], "no such file"),
     (["robot", "show", "."], "is a directory"),
     (["robot", "poses", "forward", "--profile", "BAD"], "no such file"),
+    (["robot", "show", "--gait-set", "moon"], "no gait set 'moon' (known: standard, paper)"),
 ])
 def test_bad_input_is_one_error_line(capsys, argv, words):
     assert main(argv) == 2

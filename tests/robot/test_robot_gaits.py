@@ -26,7 +26,8 @@ from gridwalk.robot import (
 from gridwalk.robot.gaits import support_margin
 from gridwalk.robot.poses import gait_stability, neutral_deg, ticks
 
-P = load_profile()
+P = load_profile()  # the shipped default gait set, "standard"
+PAPER = P.with_gait_set("paper")  # the authors' timing, placements and IK
 CREEP = ("forward", "reverse")
 
 
@@ -34,14 +35,24 @@ def test_gait_names_are_the_primitives_then_stand():
     assert GAIT_NAMES == PRIMITIVES + ("stand",)
 
 
-def test_durations_hit_the_paper_timing():
-    assert gait_duration_s(P, "forward") == pytest.approx(4.9)
-    assert gait_duration_s(P, "reverse") == pytest.approx(4.9)
-    assert gait_duration_s(P, "turn_left") == pytest.approx(2.7)
-    assert gait_duration_s(P, "turn_right") == pytest.approx(2.7)
-    assert gait_duration_s(P, "stand") == pytest.approx(0.5)
+def test_paper_set_keeps_the_papers_timing():
+    assert gait_duration_s(PAPER, "forward") == pytest.approx(4.9)
+    assert gait_duration_s(PAPER, "reverse") == pytest.approx(4.9)
+    assert gait_duration_s(PAPER, "turn_left") == pytest.approx(2.7)
+    assert gait_duration_s(PAPER, "turn_right") == pytest.approx(2.7)
+    assert gait_duration_s(PAPER, "stand") == pytest.approx(0.5)
     with pytest.raises(UserError, match="unknown gait 'walk'"):
         gait_duration_s(P, "walk")
+
+
+def test_standard_set_durations():
+    # Lengthened to the 420 deg/s limit in whole ticks, plus a 40 ms hold after each of the 8 (turn: 4) lowers.
+    assert P.gait_set == "standard" and P.ik == "exact"
+    assert gait_duration_s(P, "forward") == pytest.approx(6.14)
+    assert gait_duration_s(P, "reverse") == pytest.approx(6.14)
+    assert gait_duration_s(P, "turn_left") == pytest.approx(3.18)
+    assert gait_duration_s(P, "turn_right") == pytest.approx(3.18)
+    assert gait_duration_s(P, "stand") == pytest.approx(0.5)
 
 
 def test_creep_move_table_shape():
@@ -49,7 +60,10 @@ def test_creep_move_table_shape():
     assert g.labels.count("lean right") == 2 and g.labels.count("lean left") == 2
     lifts = [lab.split()[1] for lab in g.labels if lab.startswith("lift")]
     assert lifts == ["LR", "LF", "RR", "RF", "LR", "LF", "RR", "RF"]
-    assert gait(P, "reverse").labels[1:7:3] == ("lift LF", "lift LR")
+    holds = [lab.split()[1] for lab in g.labels if lab.startswith("hold")]
+    assert holds == lifts  # every lower is followed by its touchdown hold
+    assert gait(P, "reverse").labels[1:9:4] == ("lift LF", "lift LR")
+    assert gait(PAPER, "reverse").labels[1:7:3] == ("lift LF", "lift LR")
 
 
 @pytest.mark.parametrize("name", GAIT_NAMES)
@@ -65,23 +79,34 @@ def test_gait_starts_and_ends_neutral_inside_workspace(name):
     assert solve(P, feet).ok.all()
 
 
-@pytest.mark.parametrize("name", GAIT_NAMES)
-def test_at_most_one_foot_lifted_and_statically_stable(name):
+@pytest.mark.parametrize("name,margin,planted_z", [("forward", 15.0, 5.5), ("reverse", 15.0, 5.5),
+                                                    ("turn_left", 12.0, 3.5), ("turn_right", 12.0, 3.5),
+                                                    ("stand", 50.0, 1e-9)])
+def test_at_most_one_foot_lifted_and_statically_stable(name, margin, planted_z):
     g = gait(P, name)
     assert ((g.feet[:, 2, :] > 0).sum(axis=1) <= 1).all()
     st = gait_stability(P, name)
     assert st.max_lifted <= 1
     # The body centre stays inside the support triangle (or quadrilateral) by a margin, at the commanded
-    # targets and at every tick of the servo-space interpolation (feet from FK).
-    assert st.keyframe_margin_mm > 15.0
-    assert st.tick_margin_mm > 15.0
-    assert st.planted_z_mm < 3.0
+    # targets and at every tick of the servo-space interpolation (feet where the exact linkage puts them).
+    assert st.keyframe_margin_mm > margin
+    assert st.tick_margin_mm > margin
+    # Servo-space interpolation bends a planted foot's path between targets by a few mm.
+    assert st.planted_z_mm < planted_z
 
 
-@pytest.mark.parametrize("name,dx,yaw", [("forward", 105.0, 0.0), ("reverse", -105.0, 0.0),
-                                         ("turn_left", 0.0, 20.0), ("turn_right", 0.0, -20.0),
-                                         ("stand", 0.0, 0.0)])
-def test_nominal_motion(name, dx, yaw):
+def test_paper_sets_turn_stands_on_two_feet():
+    """The paper IK misplaces sideways feet: in its turn a foot meant to be planted is more than 2 mm up where
+    the exact linkage puts it (11.6 mm at a target), so two feet are off the floor at once."""
+    st = gait_stability(PAPER, "turn_left")
+    assert st.max_lifted == 2 and st.tick_margin_mm == -math.inf
+
+
+@pytest.mark.parametrize("name,dx,yaw,paper_yaw", [("forward", 105.0, 0.0, 0.0), ("reverse", -105.0, 0.0, 0.0),
+                                                   ("turn_left", 0.0, 14.0, 20.0), ("turn_right", 0.0, -14.0, -20.0),
+                                                   ("stand", 0.0, 0.0, 0.0)])
+def test_nominal_motion(name, dx, yaw, paper_yaw):
+    assert nominal_motion(PAPER, gait(PAPER, name)).yaw_deg == pytest.approx(paper_yaw, abs=1e-5)
     m = nominal_motion(P, gait(P, name))
     # Move tables are rounded to 1 um, so a turn is exact to about that.
     assert m.dx_mm == pytest.approx(dx, abs=1e-5)
@@ -134,9 +159,9 @@ def test_stream_follows_the_interpolation_rule(name):
             assert s.deg[i] == pytest.approx(prev + (nxt - prev) * k / k_n, abs=1e-12)
             i += 1
         prev, t0 = nxt, t0 + T
-    # The paper's servo speed: each tick of a move advances every servo by the same (next - prev) / n.
-    steps = np.diff(s.deg, axis=0)
-    assert np.abs(steps).max() < 60.0
+    # Each tick of a move advances every servo by the same (next - prev) / n, within the speed limit.
+    steps = np.abs(np.diff(s.deg, axis=0))
+    assert steps.max() <= P.servos.speed_limit_deg_s * tick / 1000 + 1e-9
 
 
 def test_ticks_round_half_up():
@@ -147,22 +172,25 @@ def test_plan_poses_concatenates_gait_calls():
     plan = [{"primitive": "forward", "count": 2, "cell": [0, 0]}, {"primitive": "turn_left", "count": 1}]
     s = plan_poses(P, plan)
     assert isinstance(s, PoseStream)
-    assert s.duration_s == pytest.approx(2 * 4.9 + 2.7) == plan_duration_s(P, plan)
+    assert s.duration_s == pytest.approx(2 * 6.14 + 3.18) == plan_duration_s(P, plan)
     fwd, turn = gait_poses(P, "forward"), gait_poses(P, "turn_left")
     assert len(s) == 1 + 2 * (len(fwd) - 1) + (len(turn) - 1)
     assert np.array_equal(s.deg[1:len(fwd)], fwd.deg[1:])
     assert np.array_equal(s.deg[len(fwd):2 * len(fwd) - 1], fwd.deg[1:])
-    assert np.array_equal(s.t_ms[len(fwd):2 * len(fwd) - 1], fwd.t_ms[1:] + 4900)
+    assert np.array_equal(s.t_ms[len(fwd):2 * len(fwd) - 1], fwd.t_ms[1:] + 6140)
     assert np.array_equal(s.deg[-len(turn) + 1:], turn.deg[1:])
-    assert s.t_ms[-1] == 12500 and (np.diff(s.t_ms) > 0).all()
+    assert s.t_ms[-1] == 15460 and (np.diff(s.t_ms) > 0).all()
     assert s.counts.shape == s.deg.shape and s.counts.dtype.kind == "i"
     assert s.step.tolist().count(-1) == 1 and set(s.step[1:].tolist()) == {0, 1}
 
 
 def test_plan_time_from_profile():
+    plan = [{"primitive": "forward", "count": PAPER.forward_multiplier},
+            {"primitive": "turn_right", "count": PAPER.turn_calls_per_90[1]}]
+    assert plan_duration_s(PAPER, plan) == pytest.approx(9 * 4.9 + 9 * 2.7)
     plan = [{"primitive": "forward", "count": P.forward_multiplier},
             {"primitive": "turn_right", "count": P.turn_calls_per_90[1]}]
-    assert plan_duration_s(P, plan) == pytest.approx(9 * 4.9 + 9 * 2.7)
+    assert plan_duration_s(P, plan) == pytest.approx(9 * 6.14 + 13 * 3.18)
     assert plan_poses(P, []).duration_s == 0.0
 
 

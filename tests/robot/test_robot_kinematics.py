@@ -1,4 +1,5 @@
-"""The paper's IK, its exact FK inverse, the servo mapping, and refusal of unreachable targets."""
+"""The paper's IK and the exact linkage's, their exact FK inverses, the servo mapping, and refusal of
+unreachable targets."""
 import math
 
 import numpy as np
@@ -22,9 +23,10 @@ from gridwalk.robot import (
     servo_deg_to_joint,
     solve,
 )
-from gridwalk.robot.kinematics import ABOVE_HIP, FOLDED, LIMIT, TOO_FAR, _paper_ik, theta0
+from gridwalk.robot.kinematics import ABOVE_HIP, FOLDED, LIMIT, TOO_FAR, _ik, fk_exact, ik_exact, theta0
 
-P = load_profile()
+P = load_profile()  # ik = "exact"
+PAPER = P.with_gait_set("paper")  # ik = "paper"
 
 
 def _paper_leg(dx, dy, dz, front, left):
@@ -45,10 +47,68 @@ def _paper_leg(dx, dy, dz, front, left):
 
 def test_ik_is_the_papers_equations():
     off = np.array([[12.0, -7.0, 20.0, -15.0], [5.0, -9.0, 11.0, 3.0], [-8.0, 25.0, 4.0, -12.0]])
-    got = np.degrees(ik_offsets(P, off))
+    assert PAPER.ik == "paper"
+    got = np.degrees(ik_offsets(PAPER, off))
     for leg, (front, left) in enumerate([(1, 1), (0, 1), (1, 0), (0, 0)]):
         want = _paper_leg(*off[:, leg], front, left)
         assert got[:, leg] == pytest.approx(want, abs=1e-9)
+
+
+def _rot_x(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_y(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _linkage_foot(alpha, beta, gamma, leg):
+    """The physical leg built link by link with rotation matrices (independent of gridwalk's formulas): the roll
+    axis along x through the hip, the pitch axis 12 mm further along the rolled leg, thigh and shank of 50 mm;
+    returns the foot's offset from its neutral position (mm)."""
+    front, left = leg in (0, 2), leg in (0, 1)
+    d, h = 50.0, 12.0
+    g0 = P.geometry.gamma0_rad
+    psi = g0 + gamma if left else g0 - gamma
+    roll = _rot_x(psi if left else -psi)  # left feet swing to +y, right feet to -y
+    down = np.array([0.0, 0.0, -1.0])
+    # In the leg plane: thigh pitched by alpha from straight down, the knee bends back by beta.
+    sgn = -1.0 if front else 1.0  # a larger alpha swings a front foot back and a rear foot forward
+    thigh = _rot_y(-sgn * alpha) @ down * d
+    shank = _rot_y(-sgn * (alpha - beta)) @ down * d
+    foot = roll @ (down * h + thigh + shank)
+    neutral = np.array([0.0, (1 if left else -1) * P.geometry.toe_out_mm, -P.geometry.height0_mm])
+    return foot - neutral
+
+
+def test_fk_exact_is_the_physical_linkage():
+    rng = np.random.default_rng(7)
+    angles = theta0(P) + np.radians(rng.uniform(-20, 20, size=(200, 3, 4)))
+    got = fk_exact(P, angles)
+    for a, off in zip(angles, got):
+        for leg in range(4):
+            assert off[:, leg] == pytest.approx(_linkage_foot(*a[:, leg], leg), abs=1e-9)
+
+
+def test_exact_ik_inverts_the_linkage_and_the_paper_ik_misplaces_sideways_feet():
+    off = np.array([[10.0, -12.0, 5.0, 0.0], [20.0, 0.0, -16.9, 14.0], [0.0, 8.0, 0.0, 30.0]])
+    assert np.abs(fk_exact(P, ik_exact(P, off)) - off).max() < 1e-9
+    # The same target through the paper's IK: a 20 mm sideways foot ends up mm above where it was meant to be.
+    paper_feet = fk_exact(P, ik_offsets(PAPER, off))
+    assert abs(paper_feet[2, 1]) > 3.0  # leg 1 at dy = 20 mm
+    # Neutral is neutral for both.
+    assert np.allclose(ik_exact(P, np.zeros((3, 4))), theta0(P), atol=1e-12)
+
+
+def test_paper_turn_needs_more_than_the_legs_reach():
+    """The authors' turn, counted with the hip-roll offset: left-front 101.4 mm, right-rear 107.9 mm of 100."""
+    from gridwalk.robot import gait
+
+    with np.errstate(all="ignore"):
+        L = _ik(P.geometry, gait(PAPER, "turn_left").feet, exact=True)[3]
+    assert L.max(axis=0)[[0, 3]] == pytest.approx([101.4, 107.9], abs=0.05)
 
 
 def test_neutral_pose_gives_neutral_degrees_and_counts():
@@ -115,23 +175,29 @@ def test_clipping_is_flagged_never_silent():
         ik_offsets(P, fk_offsets(P, angles))
 
 
-@pytest.mark.parametrize("foot,reason,words", [
-    ((0, 0, 100.0), ABOVE_HIP, "above the hip"),
-    ((0, 0, -20.0), TOO_FAR, "reach"),
-    ((90.0, 0, 0), TOO_FAR, "reach"),
-    ((0, 0, 80.0), FOLDED, "fold"),
-    ((0, 0, 60.0), LIMIT, "servo"),
+@pytest.mark.parametrize("ik,foot,reason,words", [
+    ("paper", (0, 0, 100.0), ABOVE_HIP, "above the hip"),
+    ("paper", (0, 0, -20.0), TOO_FAR, "reach"),
+    ("paper", (90.0, 0, 0), TOO_FAR, "reach"),
+    ("paper", (0, 0, 80.0), FOLDED, "fold"),
+    ("paper", (0, 0, 60.0), LIMIT, "servo"),
+    ("exact", (0, 0, 100.0), ABOVE_HIP, "above the hip"),
+    ("exact", (0, 0, -20.0), TOO_FAR, "reach"),
+    ("exact", (0, 20.0, 90.0), FOLDED, "fold"),  # within 12 mm of the roll axis
+    ("exact", (0, 0, 60.0), LIMIT, "servo"),
 ])
-def test_unreachable_is_refused_with_reason(foot, reason, words):
+def test_unreachable_is_refused_with_reason(ik, foot, reason, words):
+    q = P if ik == "exact" else PAPER
+    assert q.ik == ik
     off = np.zeros((3, 4))
     off[:, 2] = foot
-    sol = solve(P, off)
+    sol = solve(q, off)
     assert sol.reason.tolist() == [0, 0, reason, 0]
     assert np.isfinite(sol.angles).all() and np.isfinite(sol.deg).all()
     with pytest.raises(UnreachableError, match=f"leg 2 \\(right-front\\).*{words}"):
-        ik_offsets(P, off)
+        ik_offsets(q, off)
     with pytest.raises(UserError):
-        offsets_to_servos(P, off)
+        offsets_to_servos(q, off)
 
 
 def test_non_finite_and_bad_shapes_refused():
@@ -152,8 +218,13 @@ def test_random_boxes_mix_reachable_and_unreachable():
 
 
 def _check_batch(off: np.ndarray, single: int) -> None:
+    for q in (P, PAPER):
+        _check_batch_ik(q, off, single)
+
+
+def _check_batch_ik(P, off: np.ndarray, single: int) -> None:
     """The properties over a batch of poses (N, 3, 4): never NaN, reachable in limits and exact, unreachable
-    refused; and the refusals agree with what the raw paper formulas can or cannot do."""
+    refused; and the refusals agree with what the raw formulas (paper or exact) can or cannot do."""
     sol = solve(P, off)
     assert np.isfinite(sol.angles).all() and np.isfinite(sol.deg).all()
     lo, hi = np.array(P.servos.min_deg), np.array(P.servos.max_deg)
@@ -163,7 +234,7 @@ def _check_batch(off: np.ndarray, single: int) -> None:
     # Independent of the checks: where refused, the raw paper formulas give NaN, a solution FK does not map
     # back to the target (wrong branch), a servo outside its limits, or a leg longer than allowed.
     with np.errstate(all="ignore"):
-        alpha, beta, gamma, L, _, _ = _paper_ik(P.geometry, off)
+        alpha, beta, gamma, L, _, _ = _ik(P.geometry, off, P.ik == "exact")
         raw = np.stack([alpha, beta, gamma], axis=-2)
         raw_deg, clipped = joint_to_servo_deg(P, np.nan_to_num(raw))
         miss = ~(np.abs(fk_offsets(P, raw) - off).max(axis=-2) <= 1e-6)

@@ -36,12 +36,27 @@ def test_paper_robot_matches_robot_md():
     assert s.sign == (1, 1, -1, -1, -1, 1, -1, -1, -1, 1, 1, 1)
     assert s.neutral_deg == (90.0,) * 12 and s.trim_deg == (0.0,) * 12
     assert (p.pwm.i2c_address, p.pwm.frequency_hz, p.pwm.count_0deg, p.pwm.count_180deg) == (0x40, 60, 150, 600)
-    gp = p.gait
-    assert (gp.step_length_mm, gp.lift_height_mm, gp.turn_angle_deg) == (70, 30, 20)
-    assert (gp.body_move_ms, gp.foot_sub_move_ms) == (500, 100)
-    assert p.turn_calls_per_90 == (10, 9)
-    assert p.forward_multiplier == 9
+    # The authors' gaits are the "paper" set; the shipped default is "standard" (servo speed, exact reach).
+    gp = p.with_gait_set("paper").gait
+    assert (gp.step_length_mm, gp.lift_height_mm, gp.turn_angle_deg, gp.lean_mm) == (70, 30, 20, 20)
+    assert (gp.body_move_ms, gp.foot_sub_move_ms, gp.touchdown_hold_ms, gp.ik) == (500, 100, 0, "paper")
+    assert not gp.servo_limits
+    assert p.with_gait_set("paper").turn_calls_per_90 == (10, 9)
+    assert p.with_gait_set("paper").forward_multiplier == 9
     assert p.cell_size_mm == 455
+
+
+def test_servo_speed_and_shipped_gait_set():
+    p = load_profile()
+    assert p.servos.max_speed_deg_s == 600 and p.servos.load_derating == 0.7
+    assert p.servos.speed_limit_deg_s == pytest.approx(420)
+    assert p.gait_set_names == ("standard", "paper") and p.gait_set == "standard" and p.ik == "exact"
+    gp = p.gait
+    assert gp.servo_limits and (gp.turn_angle_deg, gp.turn_lean, gp.lean_mm) == (14, 12, 14)
+    assert gp.touchdown_hold_ms == 40
+    # Estimated from the authors' counts, scaled by the nominal turn (20 / 14), until measured.
+    assert p.turn_calls_per_90 == (14, 13) and p.forward_multiplier == 9
+    assert p.with_gait_set("profile") == p and p.with_gait_set(None) == p
 
 
 def _data():
@@ -68,6 +83,14 @@ def _set(data, dotted, value):
 _DELETE = object()
 
 BAD = [
+    ("servos.max_speed_deg_s", {"value": 900.0, "range": [500.0, 750.0], "source": "x"},
+     r"\[servos\]\.max_speed_deg_s value 900.0 is outside its stated range"),
+    ("servos.load_derating", 1.5, r"\[servos\]\.load_derating must be <= 1"),
+    ("ik", "approx", r"ik must be one of 'paper', 'exact'"),
+    ("gait.sets.paper.ik", "x", r"\[paper\]\.ik must be one of"),
+    ("gait.sets.paper.wobble", 1, r"\[paper\]\.wobble is not a known field"),
+    ("gait.turn_angle_deg", 20.0, r"gait set 'standard'.*turn_left.*unreachable for leg"),
+    ("gait.servo_limits", "yes", r"\[gait\]\.servo_limits must be true or false"),
     ("geometry.segment_mm", _DELETE, r"\[geometry\]\.segment_mm is missing"),
     ("geometry.segment_mm", "50", r"\[geometry\]\.segment_mm must be a number"),
     ("geometry.segment_mm", -1.0, r"\[geometry\]\.segment_mm must be > 0"),

@@ -19,6 +19,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
     show = sub.add_parser("show", help="a readable summary of a robot profile")
     show.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
+    show.add_argument("--gait-set", default=None, help="gait set to show (default: the profile's)")
     show.set_defaults(func=cmd_show)
 
     poses = sub.add_parser("poses", help="the timed pose table of one gait call")
@@ -26,11 +27,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     poses.add_argument("--profile", default=None, help="profile TOML (default: the paper robot)")
     poses.add_argument("--count", type=_positive, default=1, help="calls of the gait (default 1)")
     poses.add_argument("--csv", action="store_true", help="CSV: t_ms, 12 servo degrees, 12 counts")
+    poses.add_argument("--gait-set", default=None, help="gait set (default: the profile's)")
     poses.set_defaults(func=cmd_poses)
 
     export = sub.add_parser("export", help="write gw_profile.h and golden/*.json for the firmware")
     export.add_argument("profile", nargs="?", default=None, help="profile TOML (default: the paper robot)")
     export.add_argument("--out", required=True, help="output folder")
+    export.add_argument("--gait-set", default=None, help="gait set (default: the profile's)")
     export.set_defaults(func=cmd_export)
     return robot
 
@@ -49,18 +52,21 @@ def _usage(args) -> int:
     raise UserError("robot: choose a command: show, poses or export (see gridwalk robot --help)")
 
 
-def _load(path):
+def _load(path, gait_set=None):
     from gridwalk.robot.profile import load_profile
 
-    return load_profile(path)
+    return load_profile(path).with_gait_set(gait_set)
 
 
 def cmd_show(args) -> int:
-    from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, nominal_motion
+    import numpy as np
+
+    from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, move_speeds, nominal_motion, servo_limit_violations
+    from gridwalk.robot.kinematics import _ik
     from gridwalk.robot.poses import gait_stability
     from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES
 
-    p = _load(args.profile)
+    p = _load(args.profile, args.gait_set)
     g, s, w, gp = p.geometry, p.servos, p.pwm, p.gait
     lines = [
         f"robot {p.name}  ({p.source})",
@@ -82,18 +88,35 @@ def cmd_show(args) -> int:
         f"PCA9685 0x{w.i2c_address:02X} at {w.frequency_hz:g} Hz (oscillator {w.oscillator_hz / 1e6:g} MHz), "
         f"0 deg = {w.count_0deg} counts, "
         f"180 deg = {w.count_180deg} counts",
-        f"gait: step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
-        f"turn {gp.turn_angle_deg:g} deg; body moves {gp.body_move_ms} ms, foot sub-moves "
-        f"{gp.foot_sub_move_ms} ms, tick {gp.tick_ms} ms",
-        "gaits (one call: duration, nominal motion, worst static margin)",
+        f"servo speed limit {s.speed_limit_deg_s:g} deg/s ({s.max_speed_deg_s:g} deg/s no-load x "
+        f"{s.load_derating:g} load derating)",
+        f"gait set {p.gait_set!r} of {', '.join(p.gait_set_names)}: ik {p.ik}, "
+        + ("servo limits kept (moves lengthened to the speed limit, exact reach checked)" if gp.servo_limits
+           else "servo limits NOT kept (for comparison; firmware build refuses it)")
+        + (f"; {gp.about}" if gp.about else ""),
+        f"  step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
+        f"turn {gp.turn_angle_deg:g} deg (lean {gp.turn_lean:g} mm); body moves {gp.body_move_ms} ms, foot sub-moves "
+        f"{gp.foot_sub_move_ms} ms, touchdown hold {gp.touchdown_hold_ms} ms, tick {gp.tick_ms} ms",
+        "gaits (one call: duration, nominal motion, worst static margin, longest leg of the exact linkage, "
+        "fastest servo)",
     ]
+    limit = s.speed_limit_deg_s
     for name in GAIT_NAMES:
         ga = all_gaits(p)[name]
         m = nominal_motion(p, ga)
         st = gait_stability(p, name)
-        dx, dy, yaw = (round(v, 2) + 0.0 for v in (m.dx_mm, m.dy_mm, m.yaw_deg))  # no "-0.00"
+        v = move_speeds(p, ga)
+        with np.errstate(all="ignore"):
+            reach = float(np.nanmax(_ik(p.geometry, ga.feet, True)[3]))
+        dx, dy, yaw = (round(x, 2) + 0.0 for x in (m.dx_mm, m.dy_mm, m.yaw_deg))  # no "-0.00"
         lines.append(f"  {name:<10} {ga.duration_s:5.2f} s  {len(ga.ms):2d} moves  dx {dx:+7.2f} mm  "
-                     f"dy {dy:+6.2f} mm  yaw {yaw:+6.2f} deg  margin {st.tick_margin_mm:5.1f} mm")
+                     f"dy {dy:+6.2f} mm  yaw {yaw:+6.2f} deg  margin {st.tick_margin_mm:5.1f} mm  "
+                     f"leg {reach:5.1f} mm  peak {v.max():3.0f} deg/s ({100 * (1 - v.max() / limit):+.0f}% margin)")
+        if ga.lengthened:
+            moves = ", ".join(f"{ga.labels[i]} {ga.base_ms[i]}->{ga.ms[i]}" for i in ga.lengthened)
+            lines.append(f"             lengthened {len(ga.lengthened)} of {len(ga.ms)} moves (ms): {moves}")
+    for problem in servo_limit_violations(p):
+        lines.append(f"  NOT FOR THE ROBOT: {problem}")
     lines += [
         f"calibration: turn calls per 90 deg left {p.turn_calls_per_90[0]}, right {p.turn_calls_per_90[1]}; "
         f"forward multiplier {p.forward_multiplier}; cell {p.cell_size_mm:g} mm",
@@ -106,7 +129,7 @@ def cmd_poses(args) -> int:
     from gridwalk.robot.ctables import stream_csv
     from gridwalk.robot.poses import gait_poses
 
-    p = _load(args.profile)
+    p = _load(args.profile, args.gait_set)
     st = gait_poses(p, args.gait, args.count)
     out = sys.stdout
     if args.csv:
@@ -124,7 +147,7 @@ def cmd_poses(args) -> int:
 def cmd_export(args) -> int:
     from gridwalk.robot.ctables import export
 
-    p = _load(args.profile)
+    p = _load(args.profile, args.gait_set)
     try:
         written = export(p, args.out)
     except OSError as e:

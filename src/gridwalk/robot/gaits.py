@@ -16,6 +16,12 @@ travel as a fraction of the call's 1.5 step lengths, 105 mm nominal):
 Reverse creep is its mirror image in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
 paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
 rotate the body by f with all feet planted. The right turn is its mirror image in y.
+
+Servo speed (a gait set with `servo_limits`): a move whose fastest servo would turn faster than the profile's
+derated `speed_limit_deg_s` is lengthened to the next whole tick that keeps it within the limit (speed is judged
+over a move: the interpolation is linear in servo degrees, so every tick of it steps the same amount), and a
+foot's "lower" is followed by a `touchdown_hold_ms` hold so it lands before the next foot lifts. A set without
+`servo_limits` (the authors' `paper` timing) keeps its moves as written.
 """
 
 from __future__ import annotations
@@ -49,6 +55,14 @@ class Gait:
     feet: np.ndarray  # (M, 3, 4) float mm, offsets from the neutral stance
     ms: np.ndarray  # (M,) int
     labels: tuple[str, ...]  # what each move does, for tables and logs
+    base_ms: np.ndarray | None = None  # (M,) move times as the gait set writes them, before lengthening
+
+    @property
+    def lengthened(self) -> tuple[int, ...]:
+        """Indices of the moves lengthened to the servo speed limit."""
+        if self.base_ms is None:
+            return ()
+        return tuple(int(i) for i in np.flatnonzero(self.ms != self.base_ms))
 
     @property
     def duration_ms(self) -> int:
@@ -99,6 +113,8 @@ class _Builder:
         self._emit(t, f"move {_SHORT[leg]}")
         self.lift[leg] = 0.0
         self._emit(t, f"lower {_SHORT[leg]}")
+        if self.p.gait.touchdown_hold_ms > 0:
+            self._emit(self.p.gait.touchdown_hold_ms, f"hold {_SHORT[leg]}")
 
     def gait(self, name: str) -> Gait:
         return Gait(name, np.array(self.feet), np.array(self.ms, dtype=np.int64), tuple(self.labels))
@@ -130,7 +146,7 @@ def _forward(profile: RobotProfile) -> Gait:
 def _turn_left(profile: RobotProfile) -> Gait:
     g = profile.gait
     f = math.radians(g.turn_angle_deg)
-    e = g.lean_mm
+    e = g.turn_lean
     b = _Builder(profile)
     # The paper's turn position: each foot at body_radius * (cos, sin)(phi_i + f), phi_i its corner angle.
     r = profile.geometry.body_radius_mm
@@ -167,7 +183,7 @@ def _mirror(gait: Gait, name: str, axis: int) -> Gait:
             labels.append(f"{word} {'right' if rest == 'left' else 'left'}")
         else:
             labels.append(lab)
-    return Gait(name, feet, gait.ms.copy(), tuple(labels))
+    return Gait(name, feet, gait.ms.copy(), tuple(labels), None if gait.base_ms is None else gait.base_ms.copy())
 
 
 def _stand(profile: RobotProfile) -> Gait:
@@ -179,13 +195,41 @@ def _stand(profile: RobotProfile) -> Gait:
 def _build(profile: RobotProfile) -> dict[str, Gait]:
     fwd = _forward(profile)
     left = _turn_left(profile)
-    return {
+    table = {
         "forward": fwd,
         "reverse": _mirror(fwd, "reverse", 0),
         "turn_left": left,
         "turn_right": _mirror(left, "turn_right", 1),
         "stand": _stand(profile),
     }
+    if profile.gait.servo_limits:
+        table = {n: _speed_limited(profile, g) for n, g in table.items()}
+    return table
+
+
+def _move_degrees(profile: RobotProfile, g: Gait) -> np.ndarray:
+    """(M + 1, 12) servo degrees: the neutral pose every gait starts from, then each move's target."""
+    from gridwalk.robot.poses import neutral_deg
+
+    return np.vstack([neutral_deg(profile)[None, :], solve(profile, g.feet).deg])
+
+
+def move_speeds(profile: RobotProfile, g: Gait) -> np.ndarray:
+    """(M,) deg/s: the fastest servo of each move (its largest change over the move's time)."""
+    deg = _move_degrees(profile, g)
+    return np.abs(np.diff(deg, axis=0)).max(axis=1) * 1000.0 / g.ms
+
+
+def _speed_limited(profile: RobotProfile, g: Gait) -> Gait:
+    """The gait with every move lengthened, to whole ticks, until no servo exceeds the speed limit."""
+    tick = profile.gait.tick_ms
+    limit = profile.servos.speed_limit_deg_s
+    step = np.abs(np.diff(_move_degrees(profile, g), axis=0)).max(axis=1)  # deg
+    need = step * 1000.0 / limit  # ms
+    # 1e-9: a move exactly at the limit stays; the firmware allows itself 0.5 % for float rounding.
+    lengthened = tick * np.ceil(need / tick - 1e-9).astype(np.int64)
+    ms = np.where(g.ms * (1 + 1e-12) < need, lengthened, g.ms).astype(np.int64)
+    return Gait(g.name, g.feet, ms, g.labels, g.ms.copy())
 
 
 @lru_cache(maxsize=32)
@@ -217,14 +261,41 @@ _PARAMS = {
 
 
 def check_gaits(profile: RobotProfile) -> None:
-    """Refuse a profile whose gaits leave the workspace or the servo limits, naming gait, move and leg."""
+    """Refuse a profile whose gaits leave the workspace or the servo limits, naming gait set, gait, move and leg.
+    A set the robot may run (`servo_limits`) must also keep every target inside the exact linkage's reach
+    (hip-roll offset included), whichever IK drives the servos."""
+    checks = [None, "exact"] if profile.gait.servo_limits else [None]
     for name, g in _build(profile).items():
-        sol = solve(profile, g.feet)
+        for ik in checks:
+            sol = solve(profile, g.feet, ik)
+            if not sol.ok.all():
+                m, leg = (int(i) for i in np.argwhere(~sol.ok)[0])
+                how = " of the exact linkage" if ik == "exact" and profile.ik != "exact" else ""
+                raise UserError(
+                    f"robot profile {profile.source or profile.name}: gait set {profile.gait.name!r}: "
+                    f"{_PARAMS[name]} make gait {name!r} move {m} ({g.labels[m]}) unreachable{how} for leg {leg} "
+                    f"({LEG_NAMES[leg]}): {REASONS[int(sol.reason[m, leg])]}")
+
+
+def servo_limit_violations(profile: RobotProfile) -> list[str]:
+    """What keeps the profile's selected gait set off a real robot: moves faster than the servo speed limit and
+    targets outside the exact linkage's reach (empty for a set with `servo_limits`, which is built to avoid
+    both)."""
+    out = []
+    limit = profile.servos.speed_limit_deg_s
+    for name, g in all_gaits(profile).items():
+        v = move_speeds(profile, g)
+        fast = np.flatnonzero(v > limit * (1 + 1e-9))
+        if len(fast):
+            m = int(fast[np.argmax(v[fast])])
+            out.append(f"gait {name!r}: {len(fast)} of {len(v)} moves faster than the servos' {limit:g} deg/s "
+                       f"(move {m} {g.labels[m]}: {v[m]:.0f} deg/s)")
+        sol = solve(profile, g.feet, "exact")
         if not sol.ok.all():
             m, leg = (int(i) for i in np.argwhere(~sol.ok)[0])
-            raise UserError(
-                f"robot profile {profile.source or profile.name}: {_PARAMS[name]} make gait {name!r} move {m} "
-                f"({g.labels[m]}) unreachable for leg {leg} ({LEG_NAMES[leg]}): {REASONS[int(sol.reason[m, leg])]}")
+            out.append(f"gait {name!r}: move {m} ({g.labels[m]}) leaves the exact linkage's reach for leg {leg} "
+                       f"({LEG_NAMES[leg]}): {REASONS[int(sol.reason[m, leg])]}")
+    return out
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -12,8 +12,17 @@ The IK is exactly the paper's (so Python, firmware and the authors' robot agree)
     beta  = 2 acos(L / 2d)
     alpha = beta/2 - asin(dx / L)  (front),  beta/2 + asin(dx / L)  (rear)
 Its leg-length term ignores the extra length a sideways offset needs (robot.md), so a commanded offset is not
-where a real foot ends up; FK here is the exact inverse of these equations, not of the physical linkage, which
-is what lets firmware, golden vectors and the twin's commanded poses round-trip to 1e-6 mm.
+where a real foot ends up.
+
+The exact linkage (profile `ik = "exact"`, `ik_exact` / `fk_exact`): the hip-roll axis runs along x; the
+hip-pitch axis sits `hip_offset_mm` from it along the leg's own roll direction, so in the roll plane the foot is
+at radius r = hip_offset + A from the roll axis, at roll angle psi from the vertical:
+    psi = same as above;   r = hypot(toeout0 +- dy, height0 - dz);   A = r - hip_offset
+and L, beta, alpha follow from A and dx as in the paper. At psi = gamma0 both agree (A = L0); a sideways offset
+or a lean is where they part (robot.md: a commanded 20 mm lean moved the centre of mass only 13 mm).
+
+`solve` / `ik_offsets` use the profile's IK, and `fk_offsets` is their exact inverse, so firmware, golden vectors
+and commanded poses round-trip to 1e-6 mm; `fk_exact` is where a foot physically is, whichever IK drove it.
 """
 
 from __future__ import annotations
@@ -73,19 +82,24 @@ def theta0(profile: RobotProfile) -> np.ndarray:
 
 @lru_cache(maxsize=16)
 def _theta0(geometry: Geometry) -> np.ndarray:
-    alpha, beta, gamma, *_ = _paper_ik(geometry, np.zeros((3, 4)))
+    alpha, beta, gamma, *_ = _ik(geometry, np.zeros((3, 4)))
     return np.stack([alpha, beta, gamma])
 
 
-def _paper_ik(g: Geometry, offsets: np.ndarray):
-    """The paper's equations without checks: (alpha, beta, gamma, L, A, den). NaN where outside the domain."""
+def _ik(g: Geometry, offsets: np.ndarray, exact: bool = False):
+    """The IK equations without checks: (alpha, beta, gamma, L, A, den). NaN where outside the domain.
+    exact=False: the paper's leg-length term; exact=True: the linkage with the hip-roll offset."""
     d = np.asarray(offsets, dtype=float)
     dx, dy, dz = d[..., 0, :], d[..., 1, :], d[..., 2, :]
     den = g.height0_mm - dz
-    psi = np.where(_LEFT, np.arctan((g.toe_out_mm + dy) / den), np.arctan((g.toe_out_mm - dy) / den))
+    lateral = np.where(_LEFT, g.toe_out_mm + dy, g.toe_out_mm - dy)
+    psi = np.arctan(lateral / den)
     gamma0 = g.gamma0_rad
     gamma = np.where(_LEFT, psi - gamma0, gamma0 - psi)
-    A = g.L0_mm - dz / np.cos(psi)
+    if exact:
+        A = np.hypot(lateral, den) - g.hip_offset_mm
+    else:
+        A = g.L0_mm - dz / np.cos(psi)
     L = np.sqrt(A * A + dx * dx)
     beta = 2.0 * np.arccos(L / (2.0 * g.segment_mm))
     swing = np.arcsin(dx / L)
@@ -93,15 +107,17 @@ def _paper_ik(g: Geometry, offsets: np.ndarray):
     return alpha, beta, gamma, L, A, den
 
 
-def solve(profile: RobotProfile, offsets) -> IKSolution:
-    """IK of feet offsets (..., 3, 4) mm that never raises: per-leg reason codes, finite angles everywhere."""
+def solve(profile: RobotProfile, offsets, ik: str | None = None) -> IKSolution:
+    """IK of feet offsets (..., 3, 4) mm that never raises: per-leg reason codes, finite angles everywhere.
+    `ik` is "paper" or "exact" (default: the profile's)."""
     d = np.asarray(offsets, dtype=float)
     if d.shape[-2:] != (3, 4):
         raise UserError(f"feet must have shape (..., 3, 4), got {d.shape}")
     if not np.all(np.isfinite(d)):
         raise UnreachableError("foot target is not a finite number")
+    exact = (ik or profile.ik) == "exact"
     with np.errstate(all="ignore"):
-        alpha, beta, gamma, L, A, den = _paper_ik(profile.geometry, d)
+        alpha, beta, gamma, L, A, den = _ik(profile.geometry, d, exact)
     reason = np.zeros(alpha.shape, dtype=np.int8)
     reason[L > profile.geometry.leg_length_max_mm] = TOO_FAR
     reason[~(A > 0)] = FOLDED
@@ -134,11 +150,27 @@ def _refuse(sol: IKSolution, offsets: np.ndarray) -> None:
         f"({foot[0]:.3f}, {foot[1]:.3f}, {foot[2]:.3f}) mm: {REASONS[int(sol.reason[idx])]}{more}")
 
 
-def ik_offsets(profile: RobotProfile, offsets) -> np.ndarray:
+def ik_offsets(profile: RobotProfile, offsets, ik: str | None = None) -> np.ndarray:
     """Joint angles (..., 3, 4) rad for feet offsets from the neutral stance; raises UnreachableError."""
-    sol = solve(profile, offsets)
+    sol = solve(profile, offsets, ik)
     _refuse(sol, offsets)
     return sol.angles
+
+
+def ik_exact(profile: RobotProfile, offsets) -> np.ndarray:
+    """Joint angles (..., 3, 4) rad that put the feet of the exact linkage (hip-roll offset included) at these
+    offsets; raises UnreachableError. The profile's `ik` does not matter here."""
+    return ik_offsets(profile, offsets, "exact")
+
+
+def fk_exact(profile: RobotProfile, angles) -> np.ndarray:
+    """Where the feet of the exact linkage are (offsets (..., 3, 4) mm) for joint angles (..., 3, 4) rad."""
+    return _fk(profile.geometry, angles, exact=True)
+
+
+def fk_paper(profile: RobotProfile, angles) -> np.ndarray:
+    """The exact inverse of the paper's IK equations (not of the physical linkage)."""
+    return _fk(profile.geometry, angles, exact=False)
 
 
 def inverse_kinematics(profile: RobotProfile, feet) -> np.ndarray:
@@ -147,8 +179,11 @@ def inverse_kinematics(profile: RobotProfile, feet) -> np.ndarray:
 
 
 def fk_offsets(profile: RobotProfile, angles) -> np.ndarray:
-    """Exact inverse of the paper's IK: feet offsets (..., 3, 4) mm from joint angles (..., 3, 4) rad."""
-    g = profile.geometry
+    """Exact inverse of the profile's IK: feet offsets (..., 3, 4) mm from joint angles (..., 3, 4) rad."""
+    return _fk(profile.geometry, angles, exact=profile.ik == "exact")
+
+
+def _fk(g: Geometry, angles, exact: bool) -> np.ndarray:
     a = np.asarray(angles, dtype=float)
     alpha, beta, gamma = a[..., 0, :], a[..., 1, :], a[..., 2, :]
     L = 2.0 * g.segment_mm * np.cos(beta / 2)
@@ -156,8 +191,13 @@ def fk_offsets(profile: RobotProfile, angles) -> np.ndarray:
     dx = L * np.sin(swing)
     A = L * np.cos(swing)  # = L0 - dz / cos(psi)
     psi = np.where(_LEFT, g.gamma0_rad + gamma, g.gamma0_rad - gamma)
-    dz = (g.L0_mm - A) * np.cos(psi)
-    lateral = np.tan(psi) * (g.height0_mm - dz)  # = toeout0 +- dy
+    if exact:
+        r = g.hip_offset_mm + A  # roll axis to foot in the roll plane
+        dz = g.height0_mm - r * np.cos(psi)
+        lateral = r * np.sin(psi)
+    else:
+        dz = (g.L0_mm - A) * np.cos(psi)
+        lateral = np.tan(psi) * (g.height0_mm - dz)  # = toeout0 +- dy
     dy = np.where(_LEFT, lateral - g.toe_out_mm, g.toe_out_mm - lateral)
     return np.stack([dx, dy, dz], axis=-2)
 

@@ -123,8 +123,9 @@ def plan_duration_s(profile: RobotProfile, plan) -> float:
 class Stability:
     """Static stability of one gait call. Margins are the body centre's distance inside the support polygon
     (mm); `keyframe_margin_mm` over the commanded move targets, `tick_margin_mm` over every tick's feet from
-    FK of the interpolated servo degrees. `max_lifted` is the most feet up at once; `planted_z_mm` the largest
-    |z| of a foot that counts as planted (servo-space interpolation bends the foot path between targets)."""
+    the exact linkage's FK of the interpolated servo degrees (where the feet physically are). `max_lifted` is
+    the most feet up at once; `planted_z_mm` the largest |z| of a foot that counts as planted (servo-space
+    interpolation bends the foot path between targets, and the paper IK misplaces sideways feet)."""
 
     keyframe_margin_mm: float
     tick_margin_mm: float
@@ -134,13 +135,14 @@ class Stability:
 
 def gait_stability(profile: RobotProfile, name: str, lift_tol_mm: float = 2.0) -> Stability:
     from gridwalk.robot.gaits import support_margin
-    from gridwalk.robot.kinematics import fk_offsets, neutral_feet, servo_deg_to_joint
+    from gridwalk.robot.kinematics import fk_exact, neutral_feet, servo_deg_to_joint
 
     g = gait(profile, name)
     corner = neutral_feet(profile)[:2]
     key = min(support_margin(corner + f[:2], f[2] <= 0) for f in g.feet)
     _, deg = _expand(profile, g)
-    feet = fk_offsets(profile, servo_deg_to_joint(profile, deg))
+    # Where the feet physically are (the exact linkage), whichever IK computed the servo angles.
+    feet = fk_exact(profile, servo_deg_to_joint(profile, deg))
     lifted = feet[:, 2, :] > lift_tol_mm
     tick = min(support_margin(corner + f[:2], ~up) for f, up in zip(feet, lifted))
     planted_z = float(np.abs(np.where(lifted, 0.0, feet[:, 2, :])).max())

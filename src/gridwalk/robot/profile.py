@@ -7,6 +7,7 @@ Every number the kinematics, gaits, firmware tables and twin use comes from here
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,13 @@ class Servos:
     trim_deg: tuple[float, ...]
     min_deg: tuple[float, ...]
     max_deg: tuple[float, ...]
+    max_speed_deg_s: float = 600.0  # no-load speed at the supply voltage (datasheet)
+    load_derating: float = 1.0  # fraction of the no-load speed a servo keeps under the robot's load
+
+    @property
+    def speed_limit_deg_s(self) -> float:
+        """The derated speed every gait, the firmware's rate limiter and the twin keep to (deg/s)."""
+        return self.max_speed_deg_s * self.load_derating
 
 
 @dataclass(frozen=True)
@@ -79,8 +87,15 @@ class Pwm:
     oscillator_hz: int = 25_000_000
 
 
+IK_KINDS = ("paper", "exact")
+
+
 @dataclass(frozen=True)
 class GaitParams:
+    """One named gait set: the shape and timing of every gait. `servo_limits` sets are what a robot may run
+    (moves lengthened to the servo speed limit, every target inside the exact linkage's reach); a set without
+    it (the authors' `paper` timing) is for comparison only and `firmware build` refuses it."""
+
     step_length_mm: float
     lift_height_mm: float
     lean_mm: float
@@ -88,6 +103,19 @@ class GaitParams:
     body_move_ms: int
     foot_sub_move_ms: int
     tick_ms: int
+    name: str = "standard"
+    ik: str = "paper"  # which IK turns feet targets into servo angles: "paper" or "exact"
+    turn_lean_mm: float | None = None  # lean of the turn gaits (None: lean_mm)
+    touchdown_hold_ms: int = 0  # after each "lower", hold the pose this long: the foot lands before the next lifts
+    servo_limits: bool = False
+    about: str = ""
+    # Calibration measured with this set, where it differs from the profile's [calibration] (left, right).
+    turn_calls_per_90: tuple[int, int] | None = None
+    forward_multiplier: int | None = None
+
+    @property
+    def turn_lean(self) -> float:
+        return self.lean_mm if self.turn_lean_mm is None else self.turn_lean_mm
 
 
 @dataclass(frozen=True)
@@ -97,22 +125,66 @@ class RobotProfile:
     geometry: Geometry
     servos: Servos
     pwm: Pwm
-    gait: GaitParams
+    gait: GaitParams  # the selected gait set
     turn_calls_per_90: tuple[int, int]  # (left, right)
     forward_multiplier: int
     cell_size_mm: float
     source: str = ""  # the file it came from, for messages
+    gait_sets: tuple[GaitParams, ...] = ()  # every named set; the first is the profile's default
+    board: "Board | None" = None
+    # The [calibration] table's (turn calls, multiplier), which a gait set's own calibration figures override.
+    _calibration: tuple = ()
+
+    def __post_init__(self):
+        if not self._calibration:
+            object.__setattr__(self, "_calibration", (self.turn_calls_per_90, self.forward_multiplier))
+
+    @property
+    def ik(self) -> str:
+        """The IK driving the servos: the selected gait set's (the profile's top-level `ik` unless it overrides)."""
+        return self.gait.ik
+
+    @property
+    def gait_set(self) -> str:
+        return self.gait.name
+
+    @property
+    def gait_set_names(self) -> tuple[str, ...]:
+        return tuple(g.name for g in self.gait_sets) or (self.gait.name,)
+
+    def with_gait_set(self, name: str | None) -> "RobotProfile":
+        """The same robot with another named gait set (None or "profile": the profile's default)."""
+        if name in (None, "profile"):
+            name = self.gait_sets[0].name if self.gait_sets else self.gait.name
+        for g in self.gait_sets or (self.gait,):
+            if g.name == name:
+                base = self._calibration
+                return _replace(self, gait=g, turn_calls_per_90=g.turn_calls_per_90 or base[0],
+                                forward_multiplier=g.forward_multiplier or base[1])
+        raise UserError(f"robot profile {self.source or self.name}: no gait set {name!r} "
+                        f"(known: {', '.join(self.gait_set_names)})")
 
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
         trims = tuple(float(t) for t in trim_deg)
         s = self.servos
-        servos = Servos(s.channel, s.sign, s.neutral_deg, trims, s.min_deg, s.max_deg)
+        servos = _replace(s, trim_deg=trims)
         _check_servos(servos, self.source or self.name)
         return _replace(self, servos=servos)
 
 
-def _replace(p: RobotProfile, **kw) -> RobotProfile:
+# Arduino UNO pins a stop button or the shield's OE line may use: D2..D13 and A0..A3 (14..17). D0/D1 are the
+# serial line, A4/A5 (18, 19) the I2C bus.
+FREE_PINS = tuple(range(2, 18))
+
+
+@dataclass(frozen=True)
+class Board:
+    stop_button_pin: int = -1  # a push button from this pin to GND (internal pull-up) stops the robot; -1 none
+    oe_pin: int = -1  # pin wired to the PCA9685's /OE (active low); driven high on a bus failure; -1 not wired
+
+
+def _replace(p, **kw):
     from dataclasses import replace
 
     return replace(p, **kw)
@@ -137,7 +209,38 @@ class _Reader:
             if default is None:
                 raise self.fail(key, "is missing")
             return default
-        return self.t[key]
+        v = self.t[key]
+        if isinstance(v, dict) and "value" in v:
+            # A physical number with its plausible range and source: { value = .., range = [lo, hi], source = ".." }
+            extra = sorted(set(v) - {"value", "range", "source"})
+            if extra:
+                raise self.fail(key, f"has an unknown field {extra[0]!r} (want value, range, source)")
+            rng = v.get("range")
+            if rng is not None:
+                ok = (isinstance(rng, list) and len(rng) == 2
+                      and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in rng))
+                if not ok or rng[0] > rng[1]:
+                    raise self.fail(key, f"range must be [low, high], got {rng!r}")
+                x = v["value"]
+                if isinstance(x, (int, float)) and not isinstance(x, bool) and not rng[0] <= x <= rng[1]:
+                    raise self.fail(key, f"value {x!r} is outside its stated range {rng!r}")
+            return v["value"]
+        return v
+
+    def boolean(self, key: str, default=None) -> bool:
+        v = self.raw(key, default)
+        if not isinstance(v, bool):
+            raise self.fail(key, f"must be true or false, got {v!r}")
+        return v
+
+    def choice(self, key: str, options, default=None) -> str:
+        v = self.string(key, default)
+        if v not in options:
+            raise self.fail(key, f"must be one of {', '.join(map(repr, options))}, got {v!r}")
+        return v
+
+    def has(self, key: str) -> bool:
+        return key in self.t
 
     def number(self, key: str, *, lo=None, hi=None, lo_open=False, default=None) -> float:
         v = self.raw(key, default)
@@ -219,6 +322,7 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         raise top.fail("schema", f"must be 1, got {schema}")
     name = top.string("name")
     description = top.string("description", default="")
+    ik = top.choice("ik", IK_KINDS, default="paper")
 
     g = top.sub("geometry")
     geometry = Geometry(
@@ -253,6 +357,9 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         trim_deg=s.vector("trim_deg", float, default=zeros),
         min_deg=s.vector("min_deg", float, default=[0.0] * N_JOINTS),
         max_deg=s.vector("max_deg", float, default=[180.0] * N_JOINTS),
+        # A servo turns slower than its no-load figure under load; the derating is stated with its reason.
+        max_speed_deg_s=s.number("max_speed_deg_s", lo=1, hi=10_000, default=600.0),
+        load_derating=s.number("load_derating", lo=0, hi=1, lo_open=True, default=1.0),
     )
     s.done()
     _check_servos(servos, where)
@@ -272,31 +379,97 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         raise p.fail("count_180deg", f"must be > count_0deg = {pwm.count_0deg}, got {pwm.count_180deg}")
 
     gt = top.sub("gait")
-    gait = GaitParams(
-        step_length_mm=gt.number("step_length_mm", lo=0, lo_open=True),
-        lift_height_mm=gt.number("lift_height_mm", lo=0, lo_open=True),
-        lean_mm=gt.number("lean_mm", lo=0),
-        turn_angle_deg=gt.number("turn_angle_deg", lo=0, hi=90, lo_open=True),
-        body_move_ms=gt.integer("body_move_ms", lo=1, hi=60000),
-        foot_sub_move_ms=gt.integer("foot_sub_move_ms", lo=1, hi=60000),
-        tick_ms=gt.integer("tick_ms", lo=1, hi=1000),
-    )
+    base = _gait_params(gt, None, ik)
+    sets = [base]
+    if gt.has("sets"):
+        st = gt.sub("sets")
+        for set_name in st.t:
+            if set_name == base.name or not _SET_NAME.fullmatch(set_name):
+                raise st.fail(set_name, f"is not a usable gait set name (letters, digits, _; not {base.name!r})")
+            sets.append(_gait_params(st.sub(set_name), base, ik))
+        st.done()
     gt.done()
+    gait = base
+
+    board = Board()
+    if top.has("board"):
+        b = top.sub("board")
+        pins = {}
+        for key in ("stop_button_pin", "oe_pin"):
+            pin = b.integer(key, lo=-1, hi=19, default=-1)
+            if pin != -1 and pin not in FREE_PINS:
+                raise b.fail(key, f"must be -1 or a free UNO pin 2..17 (not the serial pins 0/1 or I2C 18/19), "
+                             f"got {pin}")
+            pins[key] = pin
+        b.done()
+        if pins["stop_button_pin"] != -1 and pins["stop_button_pin"] == pins["oe_pin"]:
+            raise b.fail("oe_pin", "must differ from stop_button_pin")
+        board = Board(**pins)
 
     c = top.sub("calibration")
-    turn = (c.integer("turn_calls_per_90_left", lo=1, hi=1000), c.integer("turn_calls_per_90_right", lo=1, hi=1000))
+    turn = _turn_calls(c)
     forward_multiplier = c.integer("forward_multiplier", lo=1, hi=1000)
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
     c.done()
     top.done()
 
     profile = RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier,
-                           cell_size_mm, where)
+                           cell_size_mm, where, tuple(sets), board, (turn, forward_multiplier))
     # Every gait must be inside the workspace and servo limits: say which parameter breaks it.
     from gridwalk.robot.gaits import check_gaits
 
-    check_gaits(profile)
+    for g in profile.gait_sets:
+        check_gaits(profile.with_gait_set(g.name))
     return profile
+
+
+_SET_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+_GAIT_INTS = ("body_move_ms", "foot_sub_move_ms", "tick_ms", "touchdown_hold_ms")
+
+
+def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
+    """A gait set from its table; a named set under [gait.sets] inherits every field it does not give."""
+    def get(key, kind, **kw):
+        if base is not None and not r.has(key):
+            r.used.add(key)
+            return getattr(base, key)
+        return kind(key, **kw)
+
+    num, integer = r.number, r.integer
+    name = r.string("name", default="standard") if base is None else r.section
+    if base is None and not _SET_NAME.fullmatch(name):
+        raise r.fail("name", f"must be letters, digits and _ (at most 32), got {name!r}")
+    lean = get("lean_mm", num, lo=0)
+    turn_lean = None
+    if r.has("turn_lean_mm"):
+        turn_lean = r.number("turn_lean_mm", lo=0)
+    elif base is not None:
+        turn_lean = base.turn_lean_mm
+    params = GaitParams(
+        step_length_mm=get("step_length_mm", num, lo=0, lo_open=True),
+        lift_height_mm=get("lift_height_mm", num, lo=0, lo_open=True),
+        lean_mm=lean,
+        turn_angle_deg=get("turn_angle_deg", num, lo=0, hi=90, lo_open=True),
+        body_move_ms=get("body_move_ms", integer, lo=1, hi=60000),
+        foot_sub_move_ms=get("foot_sub_move_ms", integer, lo=1, hi=60000),
+        tick_ms=get("tick_ms", integer, lo=1, hi=1000),
+        name=name,
+        ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
+        turn_lean_mm=turn_lean,
+        touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
+        servo_limits=get("servo_limits", r.boolean, default=True),
+        about=r.string("about", default="") if r.has("about") or base is None else "",
+        turn_calls_per_90=_turn_calls(r) if base is not None and r.has("turn_calls_per_90_left") else None,
+        forward_multiplier=(r.integer("forward_multiplier", lo=1, hi=1000)
+                            if base is not None and r.has("forward_multiplier") else None),
+    )
+    if base is not None:
+        r.done()
+    return params
+
+
+def _turn_calls(r: _Reader) -> tuple[int, int]:
+    return (r.integer("turn_calls_per_90_left", lo=1, hi=1000), r.integer("turn_calls_per_90_right", lo=1, hi=1000))
 
 
 def load_profile(path: str | Path | None = None) -> RobotProfile:
