@@ -41,6 +41,8 @@ RUN_FLAGS = (
     ("--heading", "heading", "start heading: Up, Down, Left, Right (default Down)"),
     ("--forward-multiplier", "forward_multiplier", "forward-creep calls per cell (default: the profile's)"),
     ("--profile", "profile", "robot profile TOML (default: the paper's quadruped)"),
+    ("--gait-set", "gait_set", "the profile's gait set: standard (servo-safe) or paper (the authors'; not for "
+                               "firmware) (default: the profile's)"),
 )
 
 

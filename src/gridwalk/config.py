@@ -43,6 +43,7 @@ class RunConfig:
     heading: str = "Down"
     forward_multiplier: int | str = "profile"  # forward-creep calls per cell; "profile" = the robot's value
     profile: str | None = None  # robot profile TOML (default: the paper's quadruped)
+    gait_set: str = "profile"  # named gait set of the profile ("profile": its default, "standard"; "paper")
 
 
 def _int(name: str, v, lo: int, hi: int | None = None) -> int:
@@ -120,7 +121,17 @@ def validate(cfg: RunConfig) -> RunConfig:
         motion=_choice("motion", c.motion, MODES),
         heading=_choice("heading", c.heading, CLOCKWISE),
         forward_multiplier=_auto_or_int("forward_multiplier", c.forward_multiplier, 1, 10_000, word="profile"),
+        gait_set=_gait_set_name(c.gait_set),
     )
+
+
+def _gait_set_name(v) -> str:
+    # Which sets exist is the profile's business (checked when it is loaded); here only the form.
+    import re
+
+    if not isinstance(v, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,31}", v):
+        raise UserError(f"gait_set: {v!r} is not a gait set name (letters, digits, _)")
+    return v
 
 
 FIELD_NAMES = tuple(f.name for f in fields(RunConfig))

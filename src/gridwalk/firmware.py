@@ -59,16 +59,50 @@ def _run_dir(path: str) -> Path:
     return d
 
 
+def _run_config(run: Path) -> dict:
+    cfg = run / "config.toml"
+    if not cfg.is_file():
+        return {}
+    try:
+        return tomllib.loads(cfg.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise UserError(f"{cfg}: {e}") from None
+
+
+def run_gait_set(run: Path) -> str | None:
+    """The run's gait set: config.toml's `gait_set` (None or "profile": the profile's default)."""
+    v = _run_config(run).get("gait_set")
+    if v is not None and not isinstance(v, str):
+        raise UserError(f"{run / 'config.toml'}: gait_set must be a string, got {v!r}")
+    return v
+
+
+def load_run_profile(run: Path):
+    """The run's robot profile with the run's gait set selected."""
+    from gridwalk.robot import load_profile
+
+    return load_profile(run_profile(run)).with_gait_set(run_gait_set(run))
+
+
+def refuse_unsafe_gait_set(profile) -> None:
+    """A gait set the servos cannot follow (or whose feet leave the exact reach) never reaches the robot."""
+    from gridwalk.robot.gaits import servo_limit_violations
+
+    problems = servo_limit_violations(profile)
+    if not profile.gait.servo_limits or problems:
+        why = problems[0] if problems else "it does not keep the servo limits (servo_limits = false)"
+        safe = [g.name for g in profile.gait_sets if g.servo_limits]
+        hint = f"; build with gait_set = {safe[0]!r}" if safe else ""
+        raise UserError(f"gait set {profile.gait_set!r} is not for the robot: {why}{hint}")
+
+
 def run_profile(run: Path) -> Path:
     """The run's robot profile: config.toml's `profile` (relative to the run folder), else the default."""
     from gridwalk.robot import DEFAULT_PROFILE
 
     cfg = run / "config.toml"
     if cfg.is_file():
-        try:
-            data = tomllib.loads(cfg.read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise UserError(f"{cfg}: {e}") from None
+        data = _run_config(run)
         prof = data.get("profile")
         if prof:
             p = Path(prof)
@@ -79,12 +113,16 @@ def run_profile(run: Path) -> Path:
     return Path(DEFAULT_PROFILE)
 
 
-def export_profile_header(profile: Path, out: Path) -> None:
-    """gw_profile.h (and golden/) for `profile` into `out`: the robot's tables, generated, never typed."""
-    from gridwalk.robot import load_profile
+def export_profile_header(profile, out: Path) -> None:
+    """gw_profile.h (and golden/) for `profile` (a path, or a loaded profile with its gait set) into `out`: the
+    robot's tables, generated, never typed. Refuses a gait set the servos cannot follow."""
+    from gridwalk.robot import RobotProfile, load_profile
     from gridwalk.robot.ctables import export
 
-    export(load_profile(profile), out)
+    if not isinstance(profile, RobotProfile):
+        profile = load_profile(profile)
+    refuse_unsafe_gait_set(profile)
+    export(profile, out)
     if not (out / "gw_profile.h").is_file():
         raise UserError(f"robot export wrote no gw_profile.h into {out}")
 
@@ -123,6 +161,8 @@ def elf_sizes(elf: Path) -> Sizes:
 def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Sizes:
     run = _run_dir(run_path)
     fw = firmware_dir()
+    profile = load_run_profile(run)
+    refuse_unsafe_gait_set(profile)  # before anything is written
     final = (run / "firmware").resolve()
     # Built in a temporary folder that replaces RUN_DIR/firmware only when complete (an old simulation of
     # an older build goes with it): a failed build leaves the previous one as it was.
@@ -133,7 +173,7 @@ def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Siz
             if f.suffix in (".ino", ".h", ".cpp"):
                 shutil.copy2(f, sketch / f.name)
         shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
-        export_profile_header(run_profile(run), sketch)
+        export_profile_header(profile, sketch)
         (out / "build").mkdir(parents=True, exist_ok=True)
         _make([f"SKDIR={sketch}", f"BUILD={out / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
                f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
@@ -233,9 +273,9 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
     elf = out / f"{SKETCH}.elf"
     if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
         build(run_path, quiet=quiet)
-    from gridwalk.robot import load_profile, plan_duration_s
+    from gridwalk.robot import plan_duration_s
 
-    profile = load_profile(run_profile(run))
+    profile = load_run_profile(run)
     plan = None
     if (run / "plan.json").is_file():
         plan = json.loads((run / "plan.json").read_text()).get("motion")

@@ -40,6 +40,7 @@ class RunResult:
     forward_multiplier: int
     turn_calls: tuple[int, int]
     q_optimal: np.ndarray | None
+    gait_set: str = "standard"
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
@@ -65,7 +66,7 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
 
     grid = make_grid(read_map(cfg.map), slippery=cfg.slippery, source=f"map {cfg.map}")
     profile_path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
-    profile = load_profile(str(profile_path))
+    profile = load_profile(str(profile_path)).with_gait_set(cfg.gait_set)
     multiplier = profile.forward_multiplier if cfg.forward_multiplier == "profile" else int(cfg.forward_multiplier)
     turn_calls = tuple(profile.turn_calls_per_90)
     learned = learn(grid, learner_config(cfg, grid), cfg.episodes, cfg.max_episodes, on_attempt)
@@ -83,7 +84,7 @@ def compute(cfg: RunConfig, on_attempt=None) -> RunResult:
     estimates = {m: plan_duration_s(profile, [st.as_dict() for st in s]) for m, s in plans.items()}
     q_opt = value_iteration(grid, cfg.gamma) if grid.n_states <= EXACT_MAX_STATES else None
     return RunResult(cfg, grid, learned, plans[cfg.motion], gait_seconds, estimates, profile_path,
-                     multiplier, turn_calls, q_opt)
+                     multiplier, turn_calls, q_opt, profile.gait_set)
 
 
 def plan_json(res: RunResult) -> dict:
@@ -128,6 +129,7 @@ def plan_json(res: RunResult) -> dict:
                           "problem": a.problem} for a in learned.attempts],
             "exact": exact,
         },
+        "gait_set": res.gait_set,
         "motion_mode": res.cfg.motion,
         "heading": res.cfg.heading,
         "forward_multiplier": res.forward_multiplier,
