@@ -1,6 +1,8 @@
 # gridwalk firmware: a plain Makefile for the Arduino UNO (ATmega328P, 16 MHz).
 #
-#   make PLAN_DIR=DIR_WITH_dataArray.h [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=3000]
+#   make PLAN_DIR=DIR_WITH_dataArray.h [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=ms]
+#        (without START_DELAY_MS the sketch's gw_config.h decides, as in the Arduino IDE; EXTRA_DEFS=-D...
+#        adds defines, e.g. the tests' -DGW_TEST_HANG_AT_STEP=2)
 #   make size        flash and SRAM use of the built ELF
 #   make host        the motion core built with the host g++ (build/host/gw_host)
 #   make harness     the simavr harness (build/gw_sim)
@@ -20,7 +22,8 @@ PYTHON         ?= $(firstword $(wildcard $(TOP)/.venv/bin/python) python3)
 PLAN_DIR       ?= $(TOP)/tests/firmware/fixtures/paper
 PROFILE        ?=
 PROFILE_DIR    ?= $(BUILD)/profile
-START_DELAY_MS ?= 3000
+START_DELAY_MS ?=
+EXTRA_DEFS     ?=
 PORT           ?= /dev/ttyACM0
 BAUD_UPLOAD    ?= 115200
 
@@ -46,7 +49,8 @@ LDFLAGS := -Os -g -flto -fuse-linker-plugin -Wl,--gc-sections -mmcu=$(MCU)
 
 SK_SRCS := $(wildcard $(SKDIR)/*.cpp)
 SK_HDRS := $(wildcard $(SKDIR)/*.h)
-SK_FLAGS = $(CXXFLAGS) $(WARN) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) -DGW_START_DELAY_MS=$(START_DELAY_MS)
+SK_FLAGS = $(CXXFLAGS) $(WARN) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) \
+           $(if $(START_DELAY_MS),-DGW_START_DELAY_MS=$(START_DELAY_MS)) $(EXTRA_DEFS)
 
 CORE_C   := $(wildcard $(CORE)/*.c)
 CORE_CPP := $(wildcard $(CORE)/*.cpp)
@@ -108,7 +112,7 @@ size: $(ELF)
 
 # --- host build of the motion core (system g++) ---
 HOST_CXX   ?= g++
-HOST_SRCS  := $(SKDIR)/gw_motion.cpp $(SKDIR)/gw_runner.cpp host/gw_host.cpp
+HOST_SRCS  := $(SKDIR)/gw_motion.cpp $(SKDIR)/gw_runner.cpp $(SKDIR)/gw_console.cpp host/gw_host.cpp
 $(BUILD)/host/gw_host: $(HOST_SRCS) $(HDR_DEPS) 
 	@mkdir -p $(dir $@)
 	$(HOST_CXX) -std=c++11 -O1 -g -Wall -Wextra -Ihost -I$(SKDIR) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) \

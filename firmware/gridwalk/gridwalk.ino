@@ -1,18 +1,33 @@
 // gridwalk firmware for the Arduino UNO + PCA9685 servo shield, 12-servo quadruped.
 //
-// On power-up: stand in neutral, print "ready", wait for the start signal (GW_START_DELAY_MS or a
-// serial line "start"), run the motion plan of dataArray.h exactly once ("step i/n <primitive> x<count>"
-// per step), stand still in neutral, print "done" and stop (sleep with interrupts off). Any servo-bus
-// failure stops the motion with "error: ...". Serial at GW_BAUD (115200).
+// What it does, from the first second (docs/firmware.md, "Power-on, reset, stop"):
+// - Power-on (the shield's PCA9685 starts asleep with every output off; the servo positions are unknown):
+//   "power-on", then a soft start: the legs are switched on one at a time, in neutral, GW_SOFT_START_LEG_MS
+//   apart, so only three servos jump (and draw their surge) at once. "ready", then the start rule:
+//   GW_START_DELAY_MS in neutral or a serial "start" (with GW_START_DELAY_MS = -1, only "start").
+// - Any other reset (reset button, the DTR auto-reset when a serial monitor opens, brown-out, watchdog):
+//   the PCA9685 still drives the last pose. "reset: not a power-on, waiting for start", its pose is read
+//   back and ramped to neutral within the servo speed limit (the chip is never put to sleep, which would cut
+//   the PWM), "ready", and it waits for an explicit "start": a reset never walks the plan again on its own.
+//   Told apart by a magic word in .noinit RAM and the PCA9685's MODE1/PRESCALE (MCUSR is useless on a UNO:
+//   Optiboot clears it before the sketch runs).
+// - While walking, the console (and the stop button, if the profile has one) is read every tick: "stop" or
+//   "s" holds the pose after the current tick, prints "stopped at step i/n" and waits for "start", which
+//   ramps to neutral and walks the plan from step 1.
+// - A servo-bus transfer that fails is retried GW_I2C_TRIES times; if the bus stays down, ALL_LED_OFF is
+//   tried (and OE driven high where the shield wires it), "error: ..." printed, and the MCU halts.
+// - After the plan: neutral, "done", halt. The watchdog (GW_WATCHDOG) turns a hang into a reset, which waits.
 //
 // dataArray.h comes from `gridwalk run`, gw_profile.h from `gridwalk robot export`; `gridwalk firmware
 // build RUN_DIR` puts both beside this file in RUN_DIR/firmware/gridwalk/ so it opens in the Arduino IDE.
 #include <Arduino.h>
 #include <avr/interrupt.h>
 #include <avr/sleep.h>
+#include <avr/wdt.h>
 #include <string.h>
 
 #include "gw_config.h"
+#include "gw_console.h"
 #include "gw_motion.h"
 #include "gw_pca9685.h"
 #include "gw_robot.h"
@@ -24,6 +39,26 @@ static uint32_t plan_start_ms;
 static uint8_t ch_first, ch_count;
 static int8_t slot_of_joint[GW_NJ];  // index into the burst of joint j
 
+// Survive every reset but a power loss (the C runtime does not clear .noinit): a power-on finds garbage.
+#define GW_BOOT_MAGIC 0x6777426FUL
+static uint32_t boot_magic __attribute__((section(".noinit")));
+static uint8_t mcusr_at_boot __attribute__((section(".noinit")));
+
+// Runs before the C runtime and main(): after a watchdog reset the watchdog stays on (at 16 ms) and would
+// reset the board again before setup() when no bootloader switches it off (ISP-flashed boards, simavr).
+void gw_early_init(void) __attribute__((naked, used, section(".init3")));
+void gw_early_init(void) {
+  mcusr_at_boot = MCUSR;
+  MCUSR = 0;
+  wdt_disable();
+}
+
+static void feed() {
+#if GW_WATCHDOG
+  wdt_reset();
+#endif
+}
+
 static void idle() {
   set_sleep_mode(SLEEP_MODE_IDLE);  // woken by the millis() timer or serial input
   sleep_mode();
@@ -31,25 +66,74 @@ static void idle() {
 
 static void halt() {
   Serial.flush();
+  wdt_disable();
   cli();
-  set_sleep_mode(SLEEP_MODE_PWR_DOWN);  // the PCA9685 keeps holding the last pose
+  set_sleep_mode(SLEEP_MODE_PWR_DOWN);
   sleep_enable();
   sleep_cpu();
   for (;;) {
   }
 }
 
-static void fail_i2c(uint8_t err) {
-  Serial.print(F("error: pca9685 at 0x"));
-  Serial.print(pca.addr(), HEX);
-  Serial.print(F(": "));
-  Serial.print(gw_i2c_error_name(err));
-  Serial.print(F(" (twsr 0x"));
-  Serial.print(pca.last_status(), HEX);
-  Serial.println(F("), stopped"));
-  halt();
+// --- console and stop button ---------------------------------------------------------------------
+struct Requests {
+  bool stop;
+  bool start;
+};
+static Requests req;
+static GwLineReader reader;
+
+static void cmd_stop(const char *, void *ctx) { ((Requests *)ctx)->stop = true; }
+static void cmd_start(const char *, void *ctx) { ((Requests *)ctx)->start = true; }
+
+static const char kStop[] GW_CONSOLE_PROGMEM = "stop";
+static const char kS[] GW_CONSOLE_PROGMEM = "s";
+static const char kStart[] GW_CONSOLE_PROGMEM = "start";
+static const GwCommand kCommands[] GW_CONSOLE_PROGMEM = {
+    {kStop, cmd_stop},
+    {kS, cmd_stop},
+    {kStart, cmd_start},
+};
+
+static void console_poll() {
+  while (Serial.available() > 0) {
+    if (!reader.feed((uint8_t)Serial.read())) continue;
+    if (gw_console_dispatch(kCommands, sizeof kCommands / sizeof kCommands[0], reader.line(), &req) ==
+        GW_CONSOLE_UNKNOWN) {
+      Serial.print(F("error: unknown command: "));
+      Serial.println(reader.line());
+    }
+  }
 }
 
+#if GW_STOP_BUTTON_PIN >= 0
+static uint32_t button_low_since;
+static bool button_low;
+#endif
+
+// The stop button: pressed = low (to GND, internal pull-up) for GW_BUTTON_DEBOUNCE_MS.
+static bool button_pressed() {
+#if GW_STOP_BUTTON_PIN >= 0
+  const uint32_t now = millis();
+  if (digitalRead(GW_STOP_BUTTON_PIN) == LOW) {
+    if (!button_low) {
+      button_low = true;
+      button_low_since = now;
+    }
+    return gw_reached(now, button_low_since, GW_BUTTON_DEBOUNCE_MS);
+  }
+  button_low = false;
+#endif
+  return false;
+}
+
+static bool stop_requested() {
+  console_poll();
+  if (button_pressed()) req.stop = true;
+  return req.stop;
+}
+
+// --- servo output ----------------------------------------------------------------------------------
 static void map_channels() {
   uint8_t lo = 255, hi = 0;
   for (uint8_t j = 0; j < GW_NJ; j++) {
@@ -62,18 +146,44 @@ static void map_channels() {
   for (uint8_t j = 0; j < GW_NJ; j++) slot_of_joint[j] = (int8_t)(gwr_channel(j) - lo);
 }
 
+// One burst of all our channels; joints whose bit is clear in `on_mask` (and channels between ours) are off.
+static uint8_t write_burst(const uint16_t counts[GW_NJ], uint16_t on_mask) {
+  uint16_t off[16];
+  for (uint8_t i = 0; i < ch_count; i++) off[i] = 0xFFFF;
+  for (uint8_t j = 0; j < GW_NJ; j++) {
+    if (on_mask & (1U << j)) off[slot_of_joint[j]] = counts[j];
+  }
+  uint8_t err = 0;
+  for (uint8_t attempt = 0; attempt < GW_I2C_TRIES; attempt++) {
+    err = pca.write_channels(ch_first, ch_count, off);
+    if (!err) return 0;
+    pca.recover();
+  }
+  return err;
+}
+
 class UnoIo : public GwRunnerIo {
  public:
-  void wait_until(uint32_t t_rel) {
-    while (!gw_reached(millis(), plan_start_ms, t_rel)) idle();
+#ifdef GW_TEST_HANG_AT_STEP
+  // Tests only: hang (without feeding the watchdog) when this plan step begins.
+  void hang_if(uint16_t i) {
+    if (i == GW_TEST_HANG_AT_STEP) for (;;) {
+      }
   }
-  uint8_t write_pose(const uint16_t counts[GW_NJ]) {
-    uint16_t off[16];
-    for (uint8_t i = 0; i < ch_count; i++) off[i] = 0xFFFF;  // channels between ours: off
-    for (uint8_t j = 0; j < GW_NJ; j++) off[slot_of_joint[j]] = counts[j];
-    return pca.write_channels(ch_first, ch_count, off);
+#endif
+  uint8_t wait_until(uint32_t t_rel) {
+    for (;;) {
+      feed();
+      if (stop_requested()) return GW_STOPPED;
+      if (gw_reached(millis(), plan_start_ms, t_rel)) return 0;
+      idle();
+    }
   }
+  uint8_t write_pose(const uint16_t counts[GW_NJ]) { return write_burst(counts, 0x0FFF); }
   void log_step(uint16_t i, uint16_t n, uint8_t prim, uint16_t count) {
+#ifdef GW_TEST_HANG_AT_STEP
+    hang_if(i);
+#endif
     Serial.print(F("step "));
     Serial.print(i);
     Serial.print('/');
@@ -87,23 +197,95 @@ class UnoIo : public GwRunnerIo {
 
 static UnoIo io;
 
-static void wait_for_start() {
+// The bus is down: switch every output off so no servo keeps fighting, say so, and wait safely.
+static void fail_i2c(uint8_t err) {
+  const uint8_t twsr = pca.last_status();
+#if GW_OE_PIN >= 0
+  digitalWrite(GW_OE_PIN, HIGH);  // /OE high: every output off, whatever the chip holds
+#endif
+  bool off = false;
+  for (uint8_t attempt = 0; attempt < GW_ALL_OFF_TRIES && !off; attempt++) {
+    pca.recover();
+    off = pca.all_off() == GW_I2C_OK;
+  }
+  Serial.print(F("error: pca9685 at 0x"));
+  Serial.print(pca.addr(), HEX);
+  Serial.print(F(": "));
+  Serial.print(gw_i2c_error_name(err));
+  Serial.print(F(" (twsr 0x"));
+  Serial.print(twsr, HEX);
+  Serial.print(F("); "));
+  Serial.print(off ? F("servos off (ALL_LED_OFF)") : F("ALL_LED_OFF not acknowledged"));
+#if GW_OE_PIN >= 0
+  Serial.print(F(", OE high"));
+#endif
+  Serial.println(F(", stopped"));
+  halt();
+}
+
+static void hold_ms(uint32_t ms) {
   const uint32_t t0 = millis();
-  char line[12];
-  uint8_t len = 0;
+  while (!gw_reached(millis(), t0, ms)) {
+    feed();
+    idle();
+  }
+}
+
+// --- power-on versus reset -------------------------------------------------------------------------
+// true if the PCA9685 is awake with our prescale and auto-increment and drives a pulse on every servo
+// channel: then `held` is that pose in servo degrees.
+static bool read_back(float held[GW_NJ]) {
+  uint8_t mode[2];
+  uint8_t pre;
+  if (pca.read_regs(GW_PCA_MODE1, 1, mode) || pca.read_regs(GW_PCA_PRESCALE, 1, &pre)) return false;
+  if ((mode[0] & GW_PCA_MODE1_SLEEP) || !(mode[0] & GW_PCA_MODE1_AI) || pre != GW_PCA9685_PRESCALE) return false;
+  uint8_t buf[4 * 16];
+  if (pca.read_regs((uint8_t)(GW_PCA_LED0_ON_L + 4 * ch_first), (uint8_t)(4 * ch_count), buf)) return false;
+  for (uint8_t j = 0; j < GW_NJ; j++) {
+    const uint8_t *r = &buf[4 * slot_of_joint[j]];
+    if ((r[1] & GW_PCA_FULL_OFF) || (r[3] & GW_PCA_FULL_OFF)) return false;  // full on / full off
+    const uint16_t on = (uint16_t)(r[0] | ((r[1] & 0x0F) << 8));
+    const uint16_t offc = (uint16_t)(r[2] | ((r[3] & 0x0F) << 8));
+    const uint16_t counts = (uint16_t)((offc - on) & 0x0FFF);
+    const float deg = (float)((int16_t)counts - GWR_COUNT_0DEG) * 180.0f / (float)(GWR_COUNT_180DEG - GWR_COUNT_0DEG);
+    if (!(deg >= gwr_min_deg(j) - 1.0f && deg <= gwr_max_deg(j) + 1.0f)) return false;
+    held[j] = deg;
+  }
+  return true;
+}
+
+// Power-on: positions unknown, outputs off. Every output off first, then one leg at a time in neutral.
+static void soft_start(const uint16_t neutral[GW_NJ]) {
+  uint8_t err = 0;
+  for (uint8_t attempt = 0; attempt < GW_I2C_TRIES; attempt++) {
+    err = pca.begin(GW_PCA9685_PRESCALE);
+    if (!err) break;
+    pca.recover();
+  }
+  // Every servo channel off: the chip powers up so; after an ALL_LED_OFF and a reset they are off too, but
+  // what other channels of ours hold is unknown.
+  if (!err) err = write_burst(neutral, 0);
+  uint16_t mask = 0;
+  for (uint8_t leg = 0; leg < 4 && !err; leg++) {
+    mask |= (uint16_t)(7U << (3 * leg));
+    err = write_burst(neutral, mask);
+    if (!err) hold_ms(GW_SOFT_START_LEG_MS);
+  }
+  if (err) fail_i2c(err);
+}
+
+static void wait_for_start(bool power_on) {
+  const uint32_t t0 = millis();
+  req.start = false;
   for (;;) {
-    while (Serial.available() > 0) {
-      const char c = (char)Serial.read();
-      if (c == '\n' || c == '\r') {
-        line[len] = 0;
-        if (len > 0 && strcmp(line, "start") == 0) return;
-        len = 0;
-      } else if (len < sizeof(line) - 1) {
-        line[len++] = c;
-      }
-    }
+    feed();
+    console_poll();
+    if (req.start) return;
 #if GW_START_DELAY_MS >= 0
-    if (gw_reached(millis(), t0, (uint32_t)GW_START_DELAY_MS)) return;
+    if (power_on && gw_reached(millis(), t0, (uint32_t)GW_START_DELAY_MS)) return;
+#else
+    (void)power_on;
+    (void)t0;
 #endif
     idle();
   }
@@ -112,14 +294,26 @@ static void wait_for_start() {
 void setup() {
   Serial.begin(GW_BAUD);
   map_channels();
-  uint8_t err = pca.begin(GWR_I2C_ADDRESS, GWR_PCA_PRESCALE, GW_I2C_HZ);
-  if (err) fail_i2c(err);
+#if GW_STOP_BUTTON_PIN >= 0
+  pinMode(GW_STOP_BUTTON_PIN, INPUT_PULLUP);
+#endif
+  const bool magic = boot_magic == GW_BOOT_MAGIC;
+  boot_magic = GW_BOOT_MAGIC;
+  pca.init_bus(GWR_I2C_ADDRESS, GW_I2C_HZ);
+
   float neutral[GW_NJ];
   gw_neutral_deg(neutral);
   uint16_t counts[GW_NJ];
   gw_pose_counts(neutral, counts);
-  err = io.write_pose(counts);  // stand in neutral while waiting
-  if (err) fail_i2c(err);
+  float held[GW_NJ];
+  const bool holding = read_back(held);
+  // Not a power-on if RAM kept our word, the chip kept our set-up, or (without Optiboot) MCUSR says so.
+  const bool power_on = !magic && !holding && !(mcusr_at_boot & (_BV(WDRF) | _BV(BORF) | _BV(EXTRF)));
+  if (power_on) Serial.println(F("power-on"));
+  else Serial.println(F("reset: not a power-on, waiting for start"));
+#if GW_WATCHDOG
+  wdt_enable(GW_WATCHDOG_TIMEOUT);
+#endif
   uint16_t bad = 0;
   if (gw_plan_check(&bad)) {
     Serial.print(F("error: plan step "));
@@ -127,11 +321,41 @@ void setup() {
     Serial.println(F(" has an unknown primitive or a zero count"));
     halt();
   }
-  Serial.println(F("ready"));
-  wait_for_start();
   plan_start_ms = millis();
-  err = gw_run_plan(io, mover);
-  if (err) fail_i2c(err);
+  if (holding) {
+    // The servos hold the pose of before the reset: keep the PWM running and ramp to neutral from there.
+    uint8_t err = pca.resume();
+    mover.reset(held, 0);
+    req.stop = false;
+    if (!err) err = mover.move(io, neutral, gw_stand_ms());
+    if (err == GW_STOPPED) err = 0;  // a stop while standing up: stay where it is
+    if (err) fail_i2c(err);
+  } else {
+    soft_start(counts);
+    mover.reset(neutral, 0);
+  }
+#if GW_OE_PIN >= 0
+  pinMode(GW_OE_PIN, OUTPUT);
+  digitalWrite(GW_OE_PIN, LOW);  // outputs enabled once the chip holds a safe pose
+#endif
+  Serial.println(F("ready"));
+  wait_for_start(power_on);
+  for (;;) {
+    req.stop = false;
+    plan_start_ms = millis();
+    float pose[GW_NJ];
+    memcpy(pose, mover.pose(), sizeof pose);
+    mover.reset(pose, 0);
+    uint16_t step = 0;
+    const uint8_t err = gw_run_plan(io, mover, &step);
+    if (err == 0) break;
+    if (err != GW_STOPPED) fail_i2c(err);
+    Serial.print(F("stopped at step "));
+    Serial.print(step);
+    Serial.print('/');
+    Serial.println(gw_plan_len());
+    wait_for_start(false);  // only an explicit start walks again, from step 1
+  }
   Serial.println(F("done"));
   halt();  // never replays the plan
 }

@@ -9,16 +9,23 @@ static const float kRadToDeg = 57.29577951308232f;
 
 static inline float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
-// The paper's IK for one leg; false if the target is outside the workspace (the caller then keeps
-// that leg neutral, as the Python side does; validated gaits never get there).
+// The IK for one leg (the profile's: paper or exact linkage, GW_IK_EXACT); false if the target is outside
+// the workspace (the caller then keeps that leg neutral, as the Python side does; validated gaits never get
+// there).
 static bool leg_ik(uint8_t leg, float dx, float dy, float dz, float th[3]) {
   const bool left = gwr_leg_is_left(leg);
   const bool front = gwr_leg_is_front(leg);
   const float den = GWR_HEIGHT0_MM - dz;
   if (!(den > 0.0f)) return false;
-  const float psi = atanf((left ? (GWR_TOE_OUT_MM + dy) : (GWR_TOE_OUT_MM - dy)) / den);
+  const float lateral = left ? (GWR_TOE_OUT_MM + dy) : (GWR_TOE_OUT_MM - dy);
+  const float psi = atanf(lateral / den);
   const float gamma = left ? psi - GWR_GAMMA0_RAD : GWR_GAMMA0_RAD - psi;
-  const float A = GWR_L0_MM - dz / cosf(psi);
+#if GW_IK_EXACT
+  // The hip-pitch axis sits GW_HIP_OFFSET_MM from the roll axis along the rolled leg.
+  const float A = sqrtf(lateral * lateral + den * den) - GW_HIP_OFFSET_MM;
+#else
+  const float A = GWR_L0_MM - dz / cosf(psi);  // the paper's leg-length term
+#endif
   if (!(A > 0.0f)) return false;
   const float L = sqrtf(A * A + dx * dx);
   if (!(L <= GWR_LEG_LENGTH_MAX_MM)) return false;
@@ -78,7 +85,22 @@ void GwMover::reset(const float deg[GW_NJ], uint32_t t_rel) {
   t_ = t_rel;
 }
 
+uint16_t gw_limited_ms(const float from[GW_NJ], const float to[GW_NJ], uint16_t T) {
+  float step = 0.0f;
+  for (uint8_t j = 0; j < GW_NJ; j++) {
+    const float d = fabsf(to[j] - from[j]);
+    if (d > step) step = d;
+  }
+  const float need = step * 1000.0f / GW_SPEED_LIMIT_DEG_S;  // ms
+  if ((float)T * 1.005f >= need) return T;
+  const float ticks = ceilf(need / (float)GWR_TICK_MS);
+  const float ms = ticks * (float)GWR_TICK_MS;
+  return ms > 60000.0f ? 60000 : (uint16_t)ms;
+}
+
 uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
+  // Belt and braces: the tables are already within the speed limit; a ramp from an unknown pose is not.
+  T = gw_limited_ms(prev_, target, T);
   // n = max(1, round(T / tick)), in integers (half up)
   uint16_t n = (uint16_t)(((uint32_t)T + GWR_TICK_MS / 2) / GWR_TICK_MS);
   if (n < 1) n = 1;
@@ -92,9 +114,15 @@ uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
     }
     gw_pose_counts(deg, counts);
     const uint32_t due = t0 + ((uint32_t)k * T + n / 2) / n;
-    p.wait_until(due);
-    const uint8_t err = p.write_pose(counts);
-    if (err) return err;
+    uint8_t err = p.wait_until(due);
+    if (err == 0) err = p.write_pose(counts);
+    if (err) {
+      // Stopped (or the bus failed) before tick k was written: the pose held is tick k - 1's.
+      const float f = (float)(k - 1) / (float)n;
+      for (uint8_t j = 0; j < GW_NJ; j++) prev_[j] = prev_[j] + (target[j] - prev_[j]) * f;
+      t_ = t0 + ((uint32_t)(k - 1) * T + n / 2) / n;
+      return err;
+    }
   }
   // The pose reached is remembered for the next move (the authors' firmware lost it).
   for (uint8_t j = 0; j < GW_NJ; j++) prev_[j] = target[j];

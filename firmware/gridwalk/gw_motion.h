@@ -33,21 +33,32 @@ uint8_t gw_gait_len(uint8_t prim);
 // Feet offsets of move m of the gait and its time in ms.
 uint16_t gw_gait_get_move(uint8_t prim, uint8_t m, GwFeet off);
 
+// Result codes of the motion core: 0 ok, GW_STOPPED when a stop was asked for, else a bus error code.
+#define GW_STOPPED 0x40
+
 // What the motion core needs from the board: a clock, the servo output and the log.
 class GwPlatform {
  public:
-  // Return once the plan clock (ms since the plan started) has reached t_rel.
-  virtual void wait_until(uint32_t t_rel) = 0;
+  // Return once the plan clock (ms since the plan started) has reached t_rel: 0, or GW_STOPPED as soon as
+  // a stop is asked for while waiting (the console and the stop button are read there, every tick).
+  virtual uint8_t wait_until(uint32_t t_rel) = 0;
   // Write one pose (counts in joint order) to the servos; 0 = ok, else an error code.
   virtual uint8_t write_pose(const uint16_t counts[GW_NJ]) = 0;
 };
+
+// Rate limiter: the shortest time (ms, whole ticks) in which every servo goes from `from` to `to` within
+// the profile's speed limit; `T` itself when that is already enough (0.5 % slack for float rounding, so a
+// table Python lengthened to the limit is played exactly as written).
+uint16_t gw_limited_ms(const float from[GW_NJ], const float to[GW_NJ], uint16_t T);
 
 // Interpolating mover: remembers the pose it reached and the plan time at which it did.
 class GwMover {
  public:
   void reset(const float deg[GW_NJ], uint32_t t_rel);
-  // Move to `target` in T ms: n = max(1, round(T / tick)) ticks, tick k = 1..n writes
-  // prev + (target - prev) * k / n at t0 + round(k * T / n). Returns 0 or the first write error.
+  // Move to `target` in T ms (lengthened by gw_limited_ms if a servo would go faster than the limit):
+  // n = max(1, round(T / tick)) ticks, tick k = 1..n writes prev + (target - prev) * k / n at
+  // t0 + round(k * T / n). Returns 0, the first write error, or GW_STOPPED: then the pose reached is the
+  // last one written (the current tick is finished, nothing more is written).
   uint8_t move(GwPlatform &p, const float target[GW_NJ], uint16_t T);
   const float *pose() const { return prev_; }
   uint32_t time() const { return t_; }

@@ -9,6 +9,9 @@
 #define GW_TW_REP_START 0x10
 #define GW_TW_MT_SLA_ACK 0x18
 #define GW_TW_MT_DATA_ACK 0x28
+#define GW_TW_MR_SLA_ACK 0x40
+#define GW_TW_MR_DATA_ACK 0x50
+#define GW_TW_MR_DATA_NACK 0x58
 
 // About 20 ms at 16 MHz: far longer than one byte at 100-400 kHz, short enough not to hang.
 #define GW_TWI_SPIN_LIMIT 40000U
@@ -21,19 +24,32 @@ uint8_t GwPca9685::wait() {
   return GW_I2C_OK;
 }
 
-uint8_t GwPca9685::start_write() {
+// simavr 1.6 leaves TWINT set for a while after a TWCR write that follows a delayed status (it sets the
+// new status 9 us later): a reader would take the old status and the old byte. On a real chip TWINT drops
+// at once, so waiting (briefly, bounded) for it to drop first costs nothing there.
+static void settle() {
+  for (uint16_t n = 0; (TWCR & _BV(TWINT)) && n < 400; n++) {
+  }
+}
+
+uint8_t GwPca9685::start(uint8_t sla) {
   TWCR = _BV(TWINT) | _BV(TWSTA) | _BV(TWEN);
   if (wait() != GW_I2C_OK) { status_ = TWSR & 0xF8; return GW_I2C_TIMEOUT; }
   uint8_t st = TWSR & 0xF8;
   if (st != GW_TW_START && st != GW_TW_REP_START) { status_ = st; return GW_I2C_START; }
-  TWDR = (uint8_t)(addr7_ << 1);  // write
+  TWDR = sla;
   TWCR = _BV(TWINT) | _BV(TWEN);
+  if (sla & 1) settle();
   if (wait() != GW_I2C_OK) { status_ = TWSR & 0xF8; return GW_I2C_TIMEOUT; }
   st = TWSR & 0xF8;
-  // Real chips report 0x18 here; simavr 1.6 reports the address ACK as 0x28 (as Wire also accepts).
-  if (st != GW_TW_MT_SLA_ACK && st != GW_TW_MT_DATA_ACK) { status_ = st; return GW_I2C_ADDR_NACK; }
+  // Real chips report 0x18 (write) / 0x40 (read) here; simavr 1.6 reports a write address ACK as 0x28
+  // (as Wire also accepts).
+  const bool ok = (sla & 1) ? st == GW_TW_MR_SLA_ACK : (st == GW_TW_MT_SLA_ACK || st == GW_TW_MT_DATA_ACK);
+  if (!ok) { status_ = st; return GW_I2C_ADDR_NACK; }
   return GW_I2C_OK;
 }
+
+uint8_t GwPca9685::start_write() { return start((uint8_t)(addr7_ << 1)); }
 
 uint8_t GwPca9685::send(uint8_t b) {
   TWDR = b;
@@ -59,13 +75,49 @@ uint8_t GwPca9685::write_reg(uint8_t reg, uint8_t value) {
   return r;
 }
 
-uint8_t GwPca9685::begin(uint8_t addr7, uint8_t prescale, uint32_t scl_hz) {
+void GwPca9685::init_bus(uint8_t addr7, uint32_t scl_hz) {
   addr7_ = addr7;
   status_ = 0;
+  twbr_ = (uint8_t)(((F_CPU / scl_hz) - 16UL) / 2UL);
   PORTC |= _BV(PORTC4) | _BV(PORTC5);  // internal pull-ups on SDA/SCL (the shield has its own too)
   TWSR = 0;                            // prescaler 1
-  TWBR = (uint8_t)(((F_CPU / scl_hz) - 16UL) / 2UL);
+  TWBR = twbr_;
   TWCR = _BV(TWEN);
+}
+
+void GwPca9685::recover() {
+  TWCR = 0;  // release SDA/SCL
+  _delay_us(50);
+  TWSR = 0;
+  TWBR = twbr_;
+  TWCR = _BV(TWEN);
+  stop();
+}
+
+uint8_t GwPca9685::resume() {
+  uint8_t r = write_reg(GW_PCA_MODE2, GW_PCA_MODE2_OUTDRV);
+  if (r == GW_I2C_OK) r = write_reg(GW_PCA_MODE1, GW_PCA_MODE1_AI);
+  return r;
+}
+
+uint8_t GwPca9685::read_regs(uint8_t reg, uint8_t n, uint8_t *out) {
+  uint8_t r = start_write();
+  if (r == GW_I2C_OK) r = send(reg);
+  if (r == GW_I2C_OK) r = start((uint8_t)((addr7_ << 1) | 1));  // repeated START, read
+  for (uint8_t i = 0; i < n && r == GW_I2C_OK; i++) {
+    const bool last = i + 1 == n;
+    TWCR = _BV(TWINT) | _BV(TWEN) | (last ? 0 : _BV(TWEA));  // ACK all but the last byte
+    settle();
+    if (wait() != GW_I2C_OK) { status_ = TWSR & 0xF8; r = GW_I2C_TIMEOUT; break; }
+    const uint8_t st = TWSR & 0xF8;
+    if (st != (last ? GW_TW_MR_DATA_NACK : GW_TW_MR_DATA_ACK)) { status_ = st; r = GW_I2C_READ; break; }
+    out[i] = TWDR;
+  }
+  stop();
+  return r;
+}
+
+uint8_t GwPca9685::begin(uint8_t prescale) {
   uint8_t r = write_reg(GW_PCA_MODE1, GW_PCA_MODE1_SLEEP);  // oscillator off: PRESCALE is writable
   if (r == GW_I2C_OK) r = write_reg(GW_PCA_PRESCALE, prescale);
   if (r == GW_I2C_OK) r = write_reg(GW_PCA_MODE2, GW_PCA_MODE2_OUTDRV);
@@ -102,6 +154,7 @@ const char *gw_i2c_error_name(uint8_t err) {
     case GW_I2C_START: return "start failed";
     case GW_I2C_ADDR_NACK: return "address not acknowledged";
     case GW_I2C_DATA_NACK: return "data not acknowledged";
+    case GW_I2C_READ: return "read not answered";
   }
   return "unknown";
 }

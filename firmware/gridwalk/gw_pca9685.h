@@ -11,7 +11,8 @@ enum GwI2cResult {
   GW_I2C_TIMEOUT = 1,      // TWINT never came (bus stuck, no pull-ups)
   GW_I2C_START = 2,        // START not transmitted
   GW_I2C_ADDR_NACK = 3,    // nobody answered the address
-  GW_I2C_DATA_NACK = 4     // a data byte was not acknowledged
+  GW_I2C_DATA_NACK = 4,    // a data byte was not acknowledged
+  GW_I2C_READ = 5          // a read was not answered as the protocol says
 };
 
 // PCA9685 registers used here.
@@ -19,6 +20,7 @@ enum {
   GW_PCA_MODE1 = 0x00,
   GW_PCA_MODE2 = 0x01,
   GW_PCA_LED0_ON_L = 0x06,
+  GW_PCA_ALL_LED_OFF_H = 0xFD,
   GW_PCA_PRESCALE = 0xFE
 };
 enum {
@@ -28,14 +30,24 @@ enum {
   GW_PCA_MODE2_OUTDRV = 0x04
 };
 
-// prescale = round(osc / (4096 * f)) - 1, in integers (usable in constant expressions).
-#define GW_PCA_PRESCALE_FOR(osc_hz, f_hz) \
-  ((uint8_t)((((uint32_t)(osc_hz)) + 2048UL * (uint32_t)(f_hz)) / (4096UL * (uint32_t)(f_hz)) - 1))
+enum { GW_PCA_FULL_OFF = 0x10 };  // bit 4 of LEDn_OFF_H / ALL_LED_OFF_H
 
 class GwPca9685 {
  public:
-  // Sets up the TWI at scl_hz and the chip: sleep, prescale, wake, auto-increment, totem-pole outputs.
-  uint8_t begin(uint8_t addr7, uint8_t prescale, uint32_t scl_hz);
+  // Sets up the TWI unit only (no bus traffic): the chip keeps whatever it holds.
+  void init_bus(uint8_t addr7, uint32_t scl_hz);
+  // Sets up the chip: sleep, prescale, wake, auto-increment, totem-pole outputs. Sleeping stops every
+  // output, so this is for a chip that is not driving servos yet (power-on).
+  uint8_t begin(uint8_t prescale);
+  // After an MCU-only reset the chip still drives the servos: auto-increment and totem pole without
+  // sleeping (the PWM never stops).
+  uint8_t resume();
+  // Reads n registers from reg on (auto-increment must be on for n > 1).
+  uint8_t read_regs(uint8_t reg, uint8_t n, uint8_t *out);
+  // Every output off at once (ALL_LED_OFF_H full-off bit): the servos go limp instead of fighting.
+  uint8_t all_off() { return write_reg(GW_PCA_ALL_LED_OFF_H, GW_PCA_FULL_OFF); }
+  // Gives the bus a fresh start after an error (TWI unit off and on, STOP).
+  void recover();
   // Writes channels first..first+n-1 in one auto-increment burst; off[i] = counts (0..4095) of
   // channel first+i, 0xFFFF = full off. The pulse starts at count 0.
   uint8_t write_channels(uint8_t first, uint8_t n, const uint16_t *off);
@@ -46,11 +58,13 @@ class GwPca9685 {
 
  private:
   uint8_t start_write();
+  uint8_t start(uint8_t sla);
   uint8_t send(uint8_t b);
   void stop();
   uint8_t wait();
   uint8_t addr7_;
   uint8_t status_;
+  uint8_t twbr_;
 };
 
 // Human-readable name of a GwI2cResult (flash string on AVR).

@@ -44,9 +44,11 @@ static inline float gwr_max_deg(uint8_t j) { return GW_READ_F32(&gw_servo_max_de
 #ifndef GW_PCA9685_OSC_HZ
 #error "gw_profile.h has no GW_PCA9685_OSC_HZ: regenerate it with `gridwalk robot export`"
 #endif
-#define GWR_PCA_OSC_HZ ((float)GW_PCA9685_OSC_HZ)
-// prescale = round(osc / (4096 f)) - 1 (a compile-time constant)
-#define GWR_PCA_PRESCALE ((uint8_t)((int)((GWR_PCA_OSC_HZ) / (4096.0f * (GW_PCA9685_FREQ_HZ)) + 0.5f) - 1))
+// The prescale is computed (and checked as a whole) in Python from the profile; here only its range.
+static_assert(GW_PCA9685_PRESCALE >= 3 && GW_PCA9685_PRESCALE <= 255, "gw_profile.h: PCA9685 prescale outside 3..255");
+#ifndef GW_SPEED_LIMIT_DEG_S
+#error "gw_profile.h has no GW_SPEED_LIMIT_DEG_S: regenerate it with `gridwalk robot export`"
+#endif
 #define GWR_TICK_MS GW_TICK_MS
 
 // --- gaits: codes 0..GWR_PRIM_COUNT-1 are the primitives, GWR_GAIT_STAND the neutral stand ---

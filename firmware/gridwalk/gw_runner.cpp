@@ -25,26 +25,40 @@ uint8_t gw_plan_check(uint16_t *bad_step) {
   return GW_RUN_OK;
 }
 
-static bool same_counts(const float *a, const float *b) {
+// Within a tenth of a count (0.04 deg) of each other: no servo would move. Cheap on purpose (no count
+// conversions: float division costs the AVR tens of microseconds), as it runs right after the clock starts.
+static bool same_pose(const float *a, const float *b) {
   for (uint8_t j = 0; j < GW_NJ; j++) {
-    if (gw_deg_to_counts(a[j]) != gw_deg_to_counts(b[j])) return false;
+    const float d = a[j] - b[j];
+    if (d > 0.04f || d < -0.04f) return false;
   }
   return true;
 }
 
-uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv) {
+uint16_t gw_stand_ms() {
+  GwFeet off;
+  return gw_gait_get_move(GWR_GAIT_STAND, 0, off);
+}
+
+uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv, uint16_t *step) {
+  if (step) *step = 0;
   if (gw_plan_check(0)) return GW_RUN_BAD_PLAN;
   float neutral[GW_NJ];
   gw_neutral_deg(neutral);
   uint16_t counts[GW_NJ];
   gw_pose_counts(neutral, counts);
-  mv.reset(neutral, 0);
-  io.wait_until(0);
-  uint8_t err = io.write_pose(counts);
+  uint8_t err;
+  if (!same_pose(mv.pose(), neutral)) {
+    err = mv.move(io, neutral, gw_stand_ms());
+    if (err) return err;
+  }
+  err = io.wait_until(mv.time());
+  if (err == 0) err = io.write_pose(counts);
   if (err) return err;
   for (uint16_t i = 0; i < GW_PLAN_LEN; i++) {
     const uint8_t prim = gw_plan_prim_at(i);
     const uint16_t count = gw_plan_count_at(i);
+    if (step) *step = (uint16_t)(i + 1);
     io.log_step((uint16_t)(i + 1), GW_PLAN_LEN, prim, count);
     for (uint16_t c = 0; c < count; c++) {
       err = gw_gait_call(io, mv, prim);
@@ -52,7 +66,7 @@ uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv) {
     }
   }
   // Stand still in neutral: every gait of a valid profile ends there already, then this is a no-op.
-  if (!same_counts(mv.pose(), neutral)) {
+  if (!same_pose(mv.pose(), neutral)) {
     err = gw_gait_call(io, mv, GWR_GAIT_STAND);
     if (err) return err;
   }

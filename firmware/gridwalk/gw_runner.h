@@ -24,8 +24,14 @@ uint16_t gw_plan_len();
 uint8_t gw_plan_prim_at(uint16_t i);
 uint16_t gw_plan_count_at(uint16_t i);
 
-// The whole run on the plan clock: neutral at t = 0, then every step's gait calls, then neutral
-// again if the last gait did not end there. Returns 0, GW_RUN_BAD_PLAN or a pose-write error.
-uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv);
+// Duration of the stand gait's one move: the pace of a ramp back to neutral (the rate limiter may make
+// it longer).
+uint16_t gw_stand_ms();
+
+// The whole run from step 1 on the plan clock, starting from the mover's pose and time: a rate-limited ramp
+// to neutral if the robot is not standing there (after a stop), neutral written once, then every step's
+// gait calls, then neutral again if the last gait did not end there. Returns 0, GW_RUN_BAD_PLAN, GW_STOPPED
+// (*step = the 1-based step that was walking) or a pose-write error.
+uint8_t gw_run_plan(GwRunnerIo &io, GwMover &mv, uint16_t *step);
 
 #endif

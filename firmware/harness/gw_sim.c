@@ -10,9 +10,16 @@
  *     --send MS:TEXT      type TEXT (plus "\n") into the UART at MS simulated ms; repeatable
  *     --addr A            7-bit I2C address of the virtual PCA9685 (default 0x40)
  *     --fail-after N      the device stops answering (NACK) after N pose bursts
+ *     --fail-for K        ... and answers again after K refused transactions (default: never again)
  *     --millis-start V    set the Arduino core's timer0_millis to V right after start-up
+ *     --reset-at MS       reset the MCU at MS (reset button, DTR auto-reset, brown-out): RAM and the
+ *                         PCA9685 keep their contents, MCUSR reads 0 as Optiboot leaves it; repeatable
+ *     --power-cycle-at MS power lost and back at MS: RAM cleared, the PCA9685 back to its power-on state
+ *     --pin-low MS:PIN:DUR  hold Arduino pin PIN low for DUR ms from MS (a push button to GND)
+ *     --watch-pin PIN     record the level of Arduino pin PIN (e.g. the PCA9685's OE) in the summary
  *
- * Deterministic: no real-time sleeping (simavr's sleep callback is replaced), the host
+ * Like the UNO's Optiboot, every reset (injected, watchdog) leaves MCUSR = 0 and the watchdog off when the
+ * sketch starts. Deterministic: no real-time sleeping (simavr's sleep callback is replaced), the host
  * clock is only read to report the simulation speed. The run ends when the firmware
  * sleeps with interrupts off (simavr's cpu_Done), crashes, or at the time limit.
  */
@@ -29,10 +36,16 @@
 #include <simavr/avr_twi.h>
 #include <simavr/avr_uart.h>
 
+#include <simavr/avr_ioport.h>
+
 #define F_CPU_HZ 16000000UL
 #define MAX_SENDS 8
 #define MAX_LINES 4096
 #define LINE_MAX_LEN 120
+#define MAX_EVENTS 8
+#define MAX_PIN_CHANGES 256
+#define MCUSR_ADDR 0x54   /* ATmega328P MCUSR (I/O 0x34) in data space */
+#define WDTCSR_ADDR 0x60
 
 static avr_t *avr;
 
@@ -48,7 +61,10 @@ typedef struct {
     long bursts;           /* transactions that wrote LED registers */
     long transactions;
     long fail_after;       /* -1: never */
+    long fail_for;         /* -1: forever */
     int failing;
+    long fail_transactions; /* transactions refused while failing */
+    long all_led_off_writes; /* ALL_LED_OFF_H written with its full-off bit */
     long nacks;
     long prescale_writes;
     long sleep_violations; /* PRESCALE written while not in SLEEP */
@@ -58,6 +74,19 @@ typedef struct {
 } pca_t;
 
 static pca_t pca;
+
+/* Power-on register state of a PCA9685 (datasheet): asleep, ALLCALL, totem pole, 200 Hz, every output off. */
+static void pca_power_on(void)
+{
+    memset(pca.reg, 0, sizeof pca.reg);
+    pca.reg[0x00] = 0x11;   /* SLEEP | ALLCALL */
+    pca.reg[0x01] = 0x04;   /* OUTDRV */
+    pca.reg[0xFE] = 0x1E;   /* 200 Hz */
+    for (int ch = 0; ch < 16; ch++) pca.reg[0x06 + 4 * ch + 3] = 0x10;  /* LEDn_OFF_H: full off */
+    pca.selected = 0;
+    pca.have_pointer = 0;
+    pca.led_writes = 0;
+}
 
 static double now_ms(void) { return (double)avr->cycle * 1000.0 / (double)F_CPU_HZ; }
 
@@ -82,7 +111,7 @@ static void pca_end_transaction(void)
             if (pca.trace) fprintf(pca.trace, "%ld,%.3f,%d,%d\n", pca.bursts, t, ch, counts);
         }
         pca.bursts++;
-        if (pca.fail_after >= 0 && pca.bursts >= pca.fail_after) pca.failing = 1;
+        if (pca.fail_after >= 0 && pca.bursts == pca.fail_after) pca.failing = 1;
     }
     pca.selected = 0;
     pca.have_pointer = 0;
@@ -104,6 +133,14 @@ static void pca_write_byte(uint8_t v)
         else pca.reg[r] = v;
     } else if (r == 0x00) {
         pca.reg[r] = v & ~0x80;  /* RESTART reads back as 0 after being written 1 */
+    } else if (r >= 0xFA && r <= 0xFD) {
+        /* ALL_LED_ON_L .. ALL_LED_OFF_H load that register of every channel (and read back as 0) */
+        for (int ch = 0; ch < 16; ch++) {
+            pca.reg[0x06 + 4 * ch + (r - 0xFA)] = v;
+            pca.led_touched[ch] = 1;
+        }
+        pca.led_writes++;
+        if (r == 0xFD && (v & 0x10)) pca.all_led_off_writes++;
     } else {
         pca.reg[r] = v;
     }
@@ -131,6 +168,8 @@ static void pca_twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
         if ((m.u.twi.addr >> 1) == pca.addr7) {
             if (pca.failing) {
                 pca.nacks++;
+                pca.fail_transactions++;
+                if (pca.fail_for >= 0 && pca.fail_transactions >= pca.fail_for) pca.failing = 0;
                 return;  /* no ACK: the master sees a NACK */
             }
             pca.selected = (m.u.twi.addr & 1) ? 2 : 1;
@@ -143,9 +182,12 @@ static void pca_twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
         pca_write_byte(m.u.twi.data);
         pca_reply_ack(1);
     } else if (pca.selected == 2 && (m.u.twi.msg & TWI_COND_READ)) {
-        avr_raise_irq(pca.irq + TWI_IRQ_INPUT,
-                      avr_twi_irq_msg(TWI_COND_READ, pca.addr7 << 1, pca.reg[pca.ptr]));
-        if (pca.reg[0x00] & 0x20) pca.ptr++;
+        uint8_t v = (pca.ptr >= 0xFA && pca.ptr <= 0xFD) ? 0 : pca.reg[pca.ptr];
+        avr_raise_irq(pca.irq + TWI_IRQ_INPUT, avr_twi_irq_msg(TWI_COND_READ, pca.addr7 << 1, v));
+        if (pca.reg[0x00] & 0x20) {
+            if (pca.ptr == 0x45) pca.ptr = 0x00;
+            else pca.ptr++;
+        }
     }
 }
 
@@ -183,6 +225,21 @@ static send_t sends[MAX_SENDS];
 static int nsends;
 static int uart_xoff;
 
+/* MCU resets and power cycles, and pin presses: simavr's reset drops every cycle timer, so they are
+ * scheduled again (those still to come) after each reset. */
+enum { EV_RESET = 1, EV_POWER = 2, EV_PIN_LOW = 3, EV_PIN_HIGH = 4 };
+typedef struct { double at_ms; int kind; int pin; int done; } event_t;
+static event_t events[MAX_EVENTS * 2];
+static int nevents;
+static int pending_reset;   /* 0, EV_RESET or EV_POWER: done between avr_run calls */
+static double reset_times[MAX_EVENTS];
+static int reset_kinds[MAX_EVENTS];
+static int nresets;
+static int watch_pin = -1;
+typedef struct { double t_ms; int level; } pin_change_t;
+static pin_change_t pin_changes[MAX_PIN_CHANGES];
+static int npin_changes;
+
 static void uart_xon_hook(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq; (void)value; (void)param;
@@ -208,6 +265,84 @@ static avr_cycle_count_t send_timer(struct avr_t *a, avr_cycle_count_t when, voi
         return when + F_CPU_HZ / 10000;
     }
     return 0;
+}
+
+/* Arduino pin -> (port letter, bit) on the UNO */
+static void pin_port(int pin, char *port, int *bit)
+{
+    if (pin < 8) { *port = 'D'; *bit = pin; }
+    else if (pin < 14) { *port = 'B'; *bit = pin - 8; }
+    else { *port = 'C'; *bit = pin - 14; }
+}
+
+static void set_pin(int pin, int level)
+{
+    char port; int bit;
+    pin_port(pin, &port, &bit);
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), level ? 1 : 0);
+}
+
+static void pin_watch_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)param;
+    if (npin_changes < MAX_PIN_CHANGES &&
+        (npin_changes == 0 || pin_changes[npin_changes - 1].level != (int)(value & 1))) {
+        pin_changes[npin_changes].t_ms = (double)avr->cycle * 1000.0 / (double)F_CPU_HZ;
+        pin_changes[npin_changes].level = (int)(value & 1);
+        npin_changes++;
+    }
+}
+
+static avr_cycle_count_t event_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a; (void)when;
+    event_t *e = (event_t *)param;
+    e->done = 1;
+    if (e->kind == EV_RESET || e->kind == EV_POWER) pending_reset = e->kind;
+    else set_pin(e->pin, e->kind == EV_PIN_HIGH);
+    return 0;
+}
+
+static avr_cycle_count_t send_timer(struct avr_t *a, avr_cycle_count_t when, void *param);
+
+/* (Re)register the cycle timers of everything still to come. */
+static void schedule(void)
+{
+    avr_cycle_count_t now = avr->cycle;
+    for (int i = 0; i < nsends; i++) {
+        avr_cycle_count_t at = (avr_cycle_count_t)(sends[i].at_ms * (F_CPU_HZ / 1000));
+        if (sends[i].pos >= strlen(sends[i].text)) continue;
+        avr_cycle_timer_register(avr, at > now ? at - now : 1, send_timer, &sends[i]);
+    }
+    for (int i = 0; i < nevents; i++) {
+        if (events[i].done) continue;
+        avr_cycle_count_t at = (avr_cycle_count_t)(events[i].at_ms * (F_CPU_HZ / 1000));
+        avr_cycle_timer_register(avr, at > now ? at - now : 1, event_timer, &events[i]);
+    }
+}
+
+/* What Optiboot does before it starts the sketch: MCUSR cleared, watchdog off. */
+static void optiboot(void)
+{
+    avr->data[MCUSR_ADDR] = 0;
+    avr->data[WDTCSR_ADDR] = 0;
+}
+
+static void do_reset(int kind)
+{
+    if (nresets < MAX_EVENTS) {
+        reset_times[nresets] = (double)avr->cycle * 1000.0 / (double)F_CPU_HZ;
+        reset_kinds[nresets] = kind;
+        nresets++;
+    }
+    if (kind == EV_POWER) {
+        /* the shield loses power with the UNO: the chip starts over, and so does the RAM */
+        pca_power_on();
+        memset(avr->data + 0x100, 0, avr->ramend + 1 - 0x100);
+    }
+    avr_reset(avr);
+    optiboot();
+    schedule();
 }
 
 /* ---------------- run ---------------- */
@@ -240,7 +375,8 @@ static void json_str(FILE *f, const char *s)
 static void usage(void)
 {
     fprintf(stderr, "usage: gw_sim FIRMWARE.elf [--trace F] [--log F] [--summary F] [--limit-ms MS] "
-                    "[--send MS:TEXT]... [--addr A] [--fail-after N] [--millis-start V]\n");
+                    "[--send MS:TEXT]... [--addr A] [--fail-after N [--fail-for K]] [--millis-start V] "
+                    "[--reset-at MS]... [--power-cycle-at MS]... [--pin-low MS:PIN:DUR]... [--watch-pin PIN]\n");
     exit(2);
 }
 
@@ -251,9 +387,8 @@ int main(int argc, char **argv)
     memset(&pca, 0, sizeof pca);
     pca.addr7 = 0x40;
     pca.fail_after = -1;
-    pca.reg[0x00] = 0x11;   /* power-on state: SLEEP | ALLCALL */
-    pca.reg[0x01] = 0x04;   /* OUTDRV */
-    pca.reg[0xFE] = 0x1E;   /* 200 Hz */
+    pca.fail_for = -1;
+    pca_power_on();
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -263,6 +398,23 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--limit-ms") && v) { limit_ms = atof(v); i++; }
         else if (!strcmp(a, "--addr") && v) { pca.addr7 = (uint8_t)strtol(v, NULL, 0); i++; }
         else if (!strcmp(a, "--fail-after") && v) { pca.fail_after = atol(v); i++; }
+        else if (!strcmp(a, "--fail-for") && v) { pca.fail_for = atol(v); i++; }
+        else if ((!strcmp(a, "--reset-at") || !strcmp(a, "--power-cycle-at")) && v) {
+            if (nevents >= MAX_EVENTS) usage();
+            events[nevents].at_ms = atof(v);
+            events[nevents].kind = a[2] == 'r' ? EV_RESET : EV_POWER;
+            nevents++;
+            i++;
+        }
+        else if (!strcmp(a, "--pin-low") && v) {
+            double at, dur; int pin;
+            if (sscanf(v, "%lf:%d:%lf", &at, &pin, &dur) != 3 || pin < 0 || pin > 19 || nevents + 2 > 2 * MAX_EVENTS)
+                usage();
+            events[nevents++] = (event_t){at, EV_PIN_LOW, pin, 0};
+            events[nevents++] = (event_t){at + dur, EV_PIN_HIGH, pin, 0};
+            i++;
+        }
+        else if (!strcmp(a, "--watch-pin") && v) { watch_pin = atoi(v); if (watch_pin < 0 || watch_pin > 19) usage(); i++; }
         else if (!strcmp(a, "--millis-start") && v) { millis_start = (uint32_t)strtoul(v, NULL, 0); millis_set = 1; i++; }
         else if (!strcmp(a, "--send") && v) {
             const char *colon = strchr(v, ':');
@@ -324,11 +476,13 @@ int main(int argc, char **argv)
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_out_hook, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), uart_xon_hook, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart_xoff_hook, NULL);
-    for (int i = 0; i < nsends; i++) {
-        avr_cycle_count_t at = (avr_cycle_count_t)(sends[i].at_ms * (F_CPU_HZ / 1000));
-        if (at < 1) at = 1;
-        avr_cycle_timer_register(avr, at, send_timer, &sends[i]);
+    if (watch_pin >= 0) {
+        char port; int bit;
+        pin_port(watch_pin, &port, &bit);
+        avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), pin_watch_hook, NULL);
     }
+    optiboot();
+    schedule();
 
     struct timespec w0, w1;
     clock_gettime(CLOCK_MONOTONIC, &w0);
@@ -336,6 +490,22 @@ int main(int argc, char **argv)
     int state = cpu_Running;
     while (1) {
         state = avr_run(avr);
+        if (pending_reset) {
+            int kind = pending_reset;
+            pending_reset = 0;
+            do_reset(kind);
+            continue;
+        }
+        if (avr->pc == avr->reset_pc && avr->cycle > 0 && state == cpu_Running) {
+            /* a watchdog reset just happened (simavr performs it inside avr_run) */
+            if (nresets < MAX_EVENTS) {
+                reset_times[nresets] = now_ms();
+                reset_kinds[nresets] = 0;
+                nresets++;
+            }
+            optiboot();
+            schedule();
+        }
         if (state == cpu_Done || state == cpu_Crashed) break;
         if (avr->cycle >= limit) break;
     }
@@ -360,9 +530,19 @@ int main(int argc, char **argv)
         fprintf(s, "  \"speed_vs_real_time\": %.2f,\n", wall_s > 0 ? sim_ms / 1000.0 / wall_s : 0.0);
         fprintf(s, "  \"pca9685\": {\"addr\": %d, \"mode1\": %d, \"mode2\": %d, \"prescale\": %d, "
                    "\"prescale_writes\": %ld, \"prescale_ignored\": %ld, \"bursts\": %ld, "
-                   "\"transactions\": %ld, \"nacks\": %ld},\n",
+                   "\"transactions\": %ld, \"nacks\": %ld, \"fail_transactions\": %ld, "
+                   "\"all_led_off_writes\": %ld},\n",
                 pca.addr7, pca.reg[0], pca.reg[1], pca.reg[0xFE], pca.prescale_writes,
-                pca.sleep_violations, pca.bursts, pca.transactions, pca.nacks);
+                pca.sleep_violations, pca.bursts, pca.transactions, pca.nacks, pca.fail_transactions,
+                pca.all_led_off_writes);
+        fprintf(s, "  \"resets\": [");
+        for (int i = 0; i < nresets; i++)
+            fprintf(s, "%s{\"t_ms\": %.3f, \"kind\": \"%s\"}", i ? ", " : "", reset_times[i],
+                    reset_kinds[i] == EV_RESET ? "reset" : reset_kinds[i] == EV_POWER ? "power" : "watchdog");
+        fprintf(s, "],\n  \"pin_changes\": [");
+        for (int i = 0; i < npin_changes; i++)
+            fprintf(s, "%s{\"t_ms\": %.3f, \"level\": %d}", i ? ", " : "", pin_changes[i].t_ms, pin_changes[i].level);
+        fprintf(s, "],\n");
         fprintf(s, "  \"uart_bytes\": %ld,\n  \"lines\": [", uart_bytes);
         for (int i = 0; i < nlines; i++) {
             fprintf(s, "%s\n    {\"t_ms\": %.3f, \"text\": ", i ? "," : "", lines[i].t_ms);

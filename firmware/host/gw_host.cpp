@@ -4,9 +4,11 @@
 //   gw_host ik                   stdin: lines of 12 feet offsets (x0..x3 y0..y3 z0..z3, mm);
 //                                stdout: "deg d0..d11 counts c0..c11" per line
 //   gw_host gait CODE [COUNT]    the pose stream of COUNT calls of gait CODE from neutral: "t c0..c11"
-//   gw_host plan [MILLIS_START]  the whole plan as the UNO runs it, on a fake millis() clock that starts at
-//                                MILLIS_START (default 0; try 4294967000 for the wrap-around): "t c0..c11"
-//                                per pose (t = plan ms), "# step i/n <primitive> x<count>" per step
+//   gw_host plan [MILLIS_START [STOP_AT]]  the whole plan as the UNO runs it, on a fake millis() clock that
+//                                starts at MILLIS_START (default 0; try 4294967000 for the wrap-around): "t c0..c11"
+//                                per pose (t = plan ms), "# step i/n <primitive> x<count>" per step; a stop asked
+//                                for at plan time STOP_AT ms ends it with "# stopped at step i/n"
+//   gw_host ramp D0..D11 T       the rate-limited move from servo degrees D to neutral asked to take T ms
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,10 +20,17 @@
 
 class HostIo : public GwRunnerIo {
  public:
-  explicit HostIo(uint32_t millis_start) : now_(millis_start), start_(millis_start) {}
-  void wait_until(uint32_t t_rel) {
-    // millis() advances one ms at a time, wrapping like the AVR's 32-bit counter
-    while (!gw_reached(now_, start_, t_rel)) now_++;
+  explicit HostIo(uint32_t millis_start, uint32_t stop_at = 0xFFFFFFFFUL)
+      : now_(millis_start), start_(millis_start), stop_at_(stop_at) {}
+  uint8_t wait_until(uint32_t t_rel) {
+    // millis() advances one ms at a time, wrapping like the AVR's 32-bit counter; the stop is seen while
+    // waiting, as the UNO reads its console
+    while (!gw_reached(now_, start_, t_rel)) {
+      if (gw_elapsed(now_, start_) >= stop_at_) return GW_STOPPED;
+      now_++;
+    }
+    if (gw_elapsed(now_, start_) >= stop_at_) return GW_STOPPED;
+    return 0;
   }
   uint8_t write_pose(const uint16_t counts[GW_NJ]) {
     printf("%lu", (unsigned long)gw_elapsed(now_, start_));
@@ -34,7 +43,7 @@ class HostIo : public GwRunnerIo {
   }
 
  private:
-  uint32_t now_, start_;
+  uint32_t now_, start_, stop_at_;
 };
 
 static int cmd_info() {
@@ -77,6 +86,7 @@ static int cmd_gait(int code, int count) {
   GwMover mv;
   float neutral[GW_NJ];
   uint16_t c[GW_NJ];
+  static_assert(GW_STOPPED != 0, "");
   gw_neutral_deg(neutral);
   gw_pose_counts(neutral, c);
   mv.reset(neutral, 0);
@@ -87,17 +97,36 @@ static int cmd_gait(int code, int count) {
 
 int main(int argc, char **argv) {
   if (argc < 2) {
-    fprintf(stderr, "usage: gw_host info | ik | gait CODE [COUNT] | plan [MILLIS_START]\n");
+    fprintf(stderr, "usage: gw_host info | ik | gait CODE [COUNT] | plan [MILLIS_START [STOP_AT]] | ramp D0..D11 T\n");
     return 2;
   }
   if (!strcmp(argv[1], "info")) return cmd_info();
   if (!strcmp(argv[1], "ik")) return cmd_ik();
   if (!strcmp(argv[1], "gait") && argc >= 3) return cmd_gait(atoi(argv[2]), argc >= 4 ? atoi(argv[3]) : 1);
   if (!strcmp(argv[1], "plan")) {
-    HostIo io(argc >= 3 ? (uint32_t)strtoul(argv[2], 0, 0) : 0);
+    HostIo io(argc >= 3 ? (uint32_t)strtoul(argv[2], 0, 0) : 0,
+              argc >= 4 ? (uint32_t)strtoul(argv[3], 0, 0) : 0xFFFFFFFFUL);
     GwMover mv;
-    const uint8_t err = gw_run_plan(io, mv);
+    float neutral[GW_NJ];
+    gw_neutral_deg(neutral);
+    mv.reset(neutral, 0);
+    uint16_t step = 0;
+    const uint8_t err = gw_run_plan(io, mv, &step);
+    if (err == GW_STOPPED) {
+      printf("# stopped at step %u/%u\n", step, gw_plan_len());
+      return 0;
+    }
     printf("# %s\n", err ? "error" : "done");
+    return err ? 1 : 0;
+  }
+  if (!strcmp(argv[1], "ramp") && argc >= 15) {
+    HostIo io(0);
+    GwMover mv;
+    float from[GW_NJ], neutral[GW_NJ];
+    for (int j = 0; j < GW_NJ; j++) from[j] = (float)atof(argv[2 + j]);
+    gw_neutral_deg(neutral);
+    mv.reset(from, 0);
+    const uint8_t err = mv.move(io, neutral, (uint16_t)atoi(argv[14]));
     return err ? 1 : 0;
   }
   fprintf(stderr, "gw_host: unknown command %s\n", argv[1]);

@@ -158,9 +158,28 @@ def elf_sizes(elf: Path) -> Sizes:
                  sec.get(".data", 0) + sec.get(".bss", 0) + sec.get(".noinit", 0))
 
 
-def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Sizes:
-    run = _run_dir(run_path)
+_DELAY_LINE = "#define GW_START_DELAY_MS 3000\n"
+
+
+def write_sketch(run: Path, profile, sketch: Path, start_delay_ms: int = 3000) -> None:
+    """The complete Arduino sketch folder of a run in `sketch` (which must not exist): the sources, the run's
+    dataArray.h, gw_profile.h for the run's profile and gait set, and gw_config.h with the start delay, so the
+    Arduino IDE builds exactly what `firmware build` builds."""
     fw = firmware_dir()
+    sketch.mkdir(parents=True)
+    for f in sorted((fw / SKETCH).iterdir()):
+        if f.suffix in (".ino", ".h", ".cpp"):
+            shutil.copy2(f, sketch / f.name)
+    config = (fw / SKETCH / "gw_config.h").read_text()
+    if config.count(_DELAY_LINE) != 1:
+        raise UserError(f"{fw / SKETCH / 'gw_config.h'}: expected one line {_DELAY_LINE.strip()!r}")
+    (sketch / "gw_config.h").write_text(config.replace(_DELAY_LINE, f"#define GW_START_DELAY_MS {int(start_delay_ms)}\n"))
+    shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
+    export_profile_header(profile, sketch)
+
+
+def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False, extra_defs: str = "") -> Sizes:
+    run = _run_dir(run_path)
     profile = load_run_profile(run)
     refuse_unsafe_gait_set(profile)  # before anything is written
     final = (run / "firmware").resolve()
@@ -168,15 +187,11 @@ def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False) -> Siz
     # an older build goes with it): a failed build leaves the previous one as it was.
     with atomic_dir(final) as out:
         sketch = out / SKETCH
-        sketch.mkdir(parents=True)
-        for f in sorted((fw / SKETCH).iterdir()):
-            if f.suffix in (".ino", ".h", ".cpp"):
-                shutil.copy2(f, sketch / f.name)
-        shutil.copy2(run / "dataArray.h", sketch / "dataArray.h")
-        export_profile_header(profile, sketch)
+        write_sketch(run, profile, sketch, start_delay_ms)
         (out / "build").mkdir(parents=True, exist_ok=True)
+        # No -D for the start delay: the sketch folder's gw_config.h carries it, as the IDE would build it.
         _make([f"SKDIR={sketch}", f"BUILD={out / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
-               f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
+               f"EXTRA_DEFS={extra_defs}", "all"], "firmware build")
         for ext in ("elf", "hex"):
             shutil.copy2(out / "build" / f"{SKETCH}.{ext}", out / f"{SKETCH}.{ext}")
         sizes = elf_sizes(out / f"{SKETCH}.elf")
@@ -227,8 +242,9 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
 
 
 def check_against_plan(summary: dict, profile, plan: list[dict]) -> dict:
-    """Compare a simulated run with gridwalk.robot.plan_poses: the poses after the start (the first burst is the
-    power-up neutral), their times relative to the plan's t = 0 burst, every move's duration, the log."""
+    """Compare a simulated run with gridwalk.robot.plan_poses: the poses from the plan's t = 0 burst on (the first
+    burst after the last "ready": before it the soft start or the ramp from a held pose), their times relative to
+    it, every move's duration, the log."""
     import numpy as np
 
     from gridwalk.robot import plan_poses
@@ -236,8 +252,10 @@ def check_against_plan(summary: dict, profile, plan: list[dict]) -> dict:
     ps = plan_poses(profile, plan)
     times, poses = read_trace(Path(summary["trace"]))
     ch = list(profile.servos.channel)
-    got = np.array([[p[c] for c in ch] for p in poses[1:]], dtype=np.int64)  # joint order
-    t = np.array(times[1:]) - (times[1] if len(times) > 1 else 0.0)
+    ready_t = max((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "ready"), default=0.0)
+    first = next((i for i, tt in enumerate(times) if tt >= ready_t), len(times))
+    got = np.array([[p[c] for c in ch] for p in poses[first:]], dtype=np.int64).reshape(-1, len(ch))  # joint order
+    t = np.array(times[first:]) - (times[first] if len(times) > first else 0.0)
     lines = [ln["text"] for ln in summary["lines"]]
     done_t = next((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "done"), None)
     res = {"poses": len(got), "expected_poses": len(ps), "end": summary["end"], "log_ends_done": lines[-1:] == ["done"],

@@ -112,3 +112,67 @@ def parse_stream(text: str):
     rows = [list(map(int, ln.split())) for ln in text.splitlines() if ln and not ln.startswith("#")]
     a = np.array(rows, dtype=np.int64)
     return a[:, 0], a[:, 1:]
+
+
+_BUILDS: dict = {}
+
+
+def built_run(factory, plan: list[dict] | None = None, header: str | None = None, delay: int = 3000,
+              profile_toml: str | None = None, extra_defs: str = "") -> Path:
+    """A run folder with its firmware built, shared by every test of the session that asks for the same one
+    (a build costs seconds; a simulation of it is what each test is about)."""
+    key = (json.dumps(plan), header, delay, profile_toml, extra_defs)
+    if key not in _BUILDS:
+        run = make_run(factory.mktemp("run"), plan=plan, header=header)
+        if profile_toml is not None:
+            (run / "robot.toml").write_text(profile_toml)
+            (run / "config.toml").write_text('profile = "robot.toml"\n')
+        fwmod.build(str(run), start_delay_ms=delay, quiet=True, extra_defs=extra_defs)
+        _BUILDS[key] = run
+    return _BUILDS[key]
+
+
+def simulate(run: Path, out: Path, limit_ms: float, send: list[str] | None = None, extra=(), start: bool = True):
+    """Run a built run folder's ELF in the harness: `send` items are "MS:TEXT"; start=True types "start" at
+    SIM_START_MS. Returns (summary, profile, plan)."""
+    from gridwalk.robot import load_profile
+
+    sends = [f"{fwmod.SIM_START_MS}:start"] if start else []
+    args = []
+    for item in sends + list(send or []):
+        args += ["--send", item]
+    s = fwmod.simulate(run / "firmware" / "gridwalk.elf", out, limit_ms, send_start_ms=None,
+                       extra=args + list(extra), build_dir=run / "firmware" / "build")
+    profile = fwmod.load_run_profile(run)
+    plan = json.loads((run / "plan.json").read_text())["motion"]
+    return s, profile, plan
+
+
+def trace_deg(summary: dict, profile):
+    """(t_ms (N,), servo degrees (N, 12) in joint order, on (N, 12): the channel had a pulse) of a PWM trace."""
+    import numpy as np
+
+    times, poses = fwmod.read_trace(Path(summary["trace"]))
+    ch = list(profile.servos.channel)
+    c = np.array([[p[k] for k in ch] for p in poses], dtype=float).reshape(-1, 12)
+    p = profile.pwm
+    deg = (c - p.count_0deg) * 180.0 / (p.count_180deg - p.count_0deg)
+    return np.array(times), deg, c > 0
+
+
+def largest_step_deg(summary: dict, profile) -> float:
+    """The largest change of one servo between two bursts in which it had a pulse (degrees)."""
+    import numpy as np
+
+    _, deg, on = trace_deg(summary, profile)
+    if len(deg) < 2:
+        return 0.0
+    both = on[1:] & on[:-1]
+    d = np.abs(np.diff(deg, axis=0))
+    return float(np.where(both, d, 0.0).max())
+
+
+def step_limit_deg(profile) -> float:
+    """What the speed limit allows one servo per tick, plus one count of rounding."""
+    p = profile.pwm
+    return profile.servos.speed_limit_deg_s * profile.gait.tick_ms / 1000.0 + 180.0 / (p.count_180deg - p.count_0deg)

@@ -1,5 +1,6 @@
-"""avr-gcc builds: the paper plan and a 256-step plan within half the UNO's flash and SRAM; any valid
-plan's header compiles; a header whose arrays disagree with its lengths does not."""
+"""avr-gcc builds: the paper plan and a 256-step plan within 60 % of the UNO's flash and half its SRAM (the
+serial link of a later issue must fit in 75 % with everything); any valid plan's header compiles; a header whose
+arrays disagree with its lengths does not."""
 import random
 
 import pytest
@@ -8,7 +9,7 @@ from fwhelpers import FIXTURES, header_for, make, random_plan
 
 from gridwalk import firmware as fwmod
 
-BUDGET_FLASH = fwmod.FLASH_USABLE // 2
+BUDGET_FLASH = fwmod.FLASH_USABLE * 60 // 100
 BUDGET_SRAM = fwmod.SRAM // 2
 
 

@@ -45,11 +45,12 @@ _DOC = """\
  * j = 3*leg + joint, joint 0 alpha (hip pitch), 1 beta (knee), 2 gamma (hip roll). Feet offsets are mm from the
  * neutral stance in the body frame: x forward, y left, z up (z > 0 lifts the foot). Angles in rad unless _DEG.
  *
- * IK (the paper's equations; per leg, offsets dx, dy, dz):
- *   psi   = atanf((GW_TOE_OUT_MM + dy) / (GW_HEIGHT0_MM - dz))   left legs  (gw_leg_is_left[leg] = 1)
- *         = atanf((GW_TOE_OUT_MM - dy) / (GW_HEIGHT0_MM - dz))   right legs
+ * IK (GW_IK_EXACT 0: the paper's equations, 1: the exact linkage; per leg, offsets dx, dy, dz):
+ *   lat   = GW_TOE_OUT_MM + dy (left legs, gw_leg_is_left[leg] = 1),  GW_TOE_OUT_MM - dy (right legs)
+ *   psi   = atanf(lat / (GW_HEIGHT0_MM - dz))
  *   gamma = psi - GW_GAMMA0_RAD (left),  GW_GAMMA0_RAD - psi (right)
- *   A     = GW_L0_MM - dz / cosf(psi);   L = sqrtf(A*A + dx*dx)
+ *   A     = GW_L0_MM - dz / cosf(psi)  (paper)  or  sqrtf(lat^2 + (GW_HEIGHT0_MM - dz)^2) - GW_HIP_OFFSET_MM
+ *   L     = sqrtf(A*A + dx*dx)
  *   beta  = 2 acosf(L / (2 GW_SEGMENT_MM))
  *   alpha = beta/2 - asinf(dx / L) (front legs, gw_leg_is_front[leg] = 1),  beta/2 + asinf(dx / L) (rear)
  *   Refuse (never clamp) when GW_HEIGHT0_MM - dz <= 0, A <= 0, L > GW_LEG_LENGTH_MAX_MM, or a servo leaves
@@ -58,7 +59,9 @@ _DOC = """\
  *   + gw_servo_trim_deg[j], theta0 = (GW_ALPHA0_DEG, GW_BETA0_DEG, 0); joint j drives PCA9685 output
  *   gw_servo_channel[j]; counts = floor(GW_PWM_COUNT_0DEG + (GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG) * deg / 180
  *   + 0.5) (Python computes in double: allow 1 count and 0.01 deg when comparing float results).
- * Gaits: gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
+ * Servo speed: no servo may turn faster than GW_SPEED_LIMIT_DEG_S over a move (the tables keep to it; the
+ *   firmware's mover lengthens any move that would not, to whole ticks).
+ * Gaits (gait set GW_GAIT_SET): gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
  *   gw_gait_first[g] .. gw_gait_first[g] + gw_gait_moves[g] - 1 of gw_move_feet / gw_move_ms; one call lasts
  *   gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[m][row][leg] (row 0 x, 1 y, 2 z; mm offsets) in
  *   gw_move_ms[m] ms: n = max(1, (2 * ms + GW_TICK_MS) / (2 * GW_TICK_MS)) ticks (integer division), tick
@@ -111,6 +114,8 @@ def header_text(profile: RobotProfile) -> str:
 #endif
 """)
     out.append(f'#define GW_PROFILE_NAME "{profile.name}"')
+    out.append(f'#define GW_GAIT_SET "{profile.gait_set}"')
+    out.append(f"#define GW_IK_EXACT {1 if profile.ik == 'exact' else 0}")
     out.append("#define GW_N_LEGS 4")
     out.append(f"#define GW_N_JOINTS {N_JOINTS}")
     out.append("")
@@ -137,9 +142,14 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"#define GW_PCA9685_ADDR 0x{pwm.i2c_address:02X}")
     out.append(f"#define GW_PCA9685_FREQ_HZ {_f(pwm.frequency_hz)}")
     out.append(f"#define GW_PCA9685_OSC_HZ {pwm.oscillator_hz}UL")
+    out.append(f"#define GW_PCA9685_PRESCALE {pwm.prescale} /* round(osc / (4096 f)) - 1, checked 3..255 */")
     out.append(f"#define GW_PWM_COUNT_0DEG {pwm.count_0deg}")
     out.append(f"#define GW_PWM_COUNT_180DEG {pwm.count_180deg}")
     out.append(f"#define GW_TICK_MS {gp.tick_ms}")
+    out.append(f"#define GW_SPEED_LIMIT_DEG_S {_f(s.speed_limit_deg_s)} /* derated servo speed limit, deg/s */")
+    board = profile.board
+    out.append(f"#define GW_STOP_BUTTON_PIN {board.stop_button_pin if board else -1} /* -1: none */")
+    out.append(f"#define GW_OE_PIN {board.oe_pin if board else -1} /* PCA9685 /OE, -1: not wired */")
     out.append("")
     out.append("/* Gait codes: the primitive codes (gridwalk.primitives), then the neutral stand. */")
     out.append("#ifndef GW_PRIM_COUNT")

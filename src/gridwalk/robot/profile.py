@@ -86,6 +86,12 @@ class Pwm:
     count_180deg: int
     oscillator_hz: int = 25_000_000
 
+    @property
+    def prescale(self) -> int:
+        """The PCA9685 PRESCALE register: round(osc / (4096 f)) - 1 (datasheet 7.3.5); valid 3..255. The one
+        place it is computed: the firmware gets the number, and only asserts its range."""
+        return int(math.floor(self.oscillator_hz / (4096.0 * self.frequency_hz) + 0.5)) - 1
+
 
 IK_KINDS = ("paper", "exact")
 
@@ -377,6 +383,9 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     p.done()
     if pwm.count_180deg <= pwm.count_0deg:
         raise p.fail("count_180deg", f"must be > count_0deg = {pwm.count_0deg}, got {pwm.count_180deg}")
+    if not 3 <= pwm.prescale <= 255:
+        raise p.fail("frequency_hz", f"{pwm.frequency_hz:g} Hz with oscillator_hz {pwm.oscillator_hz} needs PCA9685 "
+                     f"prescale {pwm.prescale}, outside 3..255")
 
     gt = top.sub("gait")
     base = _gait_params(gt, None, ik)
