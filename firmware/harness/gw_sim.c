@@ -220,7 +220,7 @@ static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param)
     if (curlen < LINE_MAX_LEN - 1) cur[curlen++] = (char)c;
 }
 
-typedef struct { double at_ms; char text[64]; size_t pos; int armed; } send_t;
+typedef struct { double at_ms; char text[256]; size_t pos; int armed; } send_t;
 static send_t sends[MAX_SENDS];
 static int nsends;
 static int uart_xoff;

@@ -8,12 +8,15 @@
 //                                starts at MILLIS_START (default 0; try 4294967000 for the wrap-around): "t c0..c11"
 //                                per pose (t = plan ms), "# step i/n <primitive> x<count>" per step; a stop asked
 //                                for at plan time STOP_AT ms ends it with "# stopped at step i/n"
+//   gw_host console              stdin: raw bytes for the console's line reader; stdout: one line per
+//                                command run ("ran NAME [ARG]") or refused ("unknown LINE")
 //   gw_host ramp D0..D11 T       the rate-limited move from servo degrees D to neutral asked to take T ms
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "gw_console.h"
 #include "gw_motion.h"
 #include "gw_robot.h"
 #include "gw_runner.h"
@@ -95,6 +98,23 @@ static int cmd_gait(int code, int count) {
   return 0;
 }
 
+static void host_cmd(const char *arg, void *ctx) { printf("ran %s [%s]\n", (const char *)ctx, arg); }
+static void host_stop(const char *arg, void *) { host_cmd(arg, (void *)"stop"); }
+static void host_start(const char *arg, void *) { host_cmd(arg, (void *)"start"); }
+static void host_f(const char *arg, void *) { host_cmd(arg, (void *)"f"); }
+
+static int cmd_console() {
+  static const GwCommand table[] = {{"stop", host_stop}, {"s", host_stop}, {"start", host_start}, {"f", host_f}};
+  GwLineReader reader;
+  int c;
+  while ((c = getchar()) != EOF) {
+    if (!reader.feed((uint8_t)c)) continue;
+    if (gw_console_dispatch(table, 4, reader.line(), 0) == GW_CONSOLE_UNKNOWN) printf("unknown %s\n", reader.line());
+  }
+  printf("dropped %u\n", reader.dropped());
+  return 0;
+}
+
 int main(int argc, char **argv) {
   if (argc < 2) {
     fprintf(stderr, "usage: gw_host info | ik | gait CODE [COUNT] | plan [MILLIS_START [STOP_AT]] | ramp D0..D11 T\n");
@@ -102,6 +122,7 @@ int main(int argc, char **argv) {
   }
   if (!strcmp(argv[1], "info")) return cmd_info();
   if (!strcmp(argv[1], "ik")) return cmd_ik();
+  if (!strcmp(argv[1], "console")) return cmd_console();
   if (!strcmp(argv[1], "gait") && argc >= 3) return cmd_gait(atoi(argv[2]), argc >= 4 ? atoi(argv[3]) : 1);
   if (!strcmp(argv[1], "plan")) {
     HostIo io(argc >= 3 ? (uint32_t)strtoul(argv[2], 0, 0) : 0,
