@@ -15,21 +15,21 @@ static inline float clampf(float v, float lo, float hi) { return v < lo ? lo : (
 static bool leg_ik(uint8_t leg, float dx, float dy, float dz, float th[3]) {
   const bool left = gwr_leg_is_left(leg);
   const bool front = gwr_leg_is_front(leg);
-  const float den = GWR_HEIGHT0_MM - dz;
+  const float den = GW_HEIGHT0_MM - dz;
   if (!(den > 0.0f)) return false;
-  const float lateral = left ? (GWR_TOE_OUT_MM + dy) : (GWR_TOE_OUT_MM - dy);
+  const float lateral = left ? (GW_TOE_OUT_MM + dy) : (GW_TOE_OUT_MM - dy);
   const float psi = atanf(lateral / den);
-  const float gamma = left ? psi - GWR_GAMMA0_RAD : GWR_GAMMA0_RAD - psi;
+  const float gamma = left ? psi - GW_GAMMA0_RAD : GW_GAMMA0_RAD - psi;
 #if GW_IK_EXACT
   // The hip-pitch axis sits GW_HIP_OFFSET_MM from the roll axis along the rolled leg.
   const float A = sqrtf(lateral * lateral + den * den) - GW_HIP_OFFSET_MM;
 #else
-  const float A = GWR_L0_MM - dz / cosf(psi);  // the paper's leg-length term
+  const float A = GW_L0_MM - dz / cosf(psi);  // the paper's leg-length term
 #endif
   if (!(A > 0.0f)) return false;
   const float L = sqrtf(A * A + dx * dx);
-  if (!(L <= GWR_LEG_LENGTH_MAX_MM)) return false;
-  float c = L / (2.0f * GWR_SEGMENT_MM);
+  if (!(L <= GW_LEG_LENGTH_MAX_MM)) return false;
+  float c = L / (2.0f * GW_SEGMENT_MM);
   if (c > 1.0f) c = 1.0f;
   const float beta = 2.0f * acosf(c);
   const float swing = asinf(dx / L);
@@ -40,7 +40,7 @@ static bool leg_ik(uint8_t leg, float dx, float dy, float dz, float th[3]) {
 }
 
 void gw_ik_deg(const GwFeet off, float deg[GW_NJ]) {
-  const float theta0[3] = {GWR_ALPHA0_RAD, GWR_BETA0_RAD, 0.0f};
+  const float theta0[3] = {GW_ALPHA0_RAD, GW_BETA0_RAD, 0.0f};
   for (uint8_t leg = 0; leg < 4; leg++) {
     float th[3];
     bool ok = leg_ik(leg, off[0][leg], off[1][leg], off[2][leg], th);
@@ -60,7 +60,7 @@ void gw_ik_deg(const GwFeet off, float deg[GW_NJ]) {
 }
 
 uint16_t gw_deg_to_counts(float deg) {
-  const float x = (float)GWR_COUNT_0DEG + (float)(GWR_COUNT_180DEG - GWR_COUNT_0DEG) * deg / 180.0f;
+  const float x = (float)GW_PWM_COUNT_0DEG + (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG) * deg / 180.0f;
   const float r = floorf(x + 0.5f);
   if (r <= 0.0f) return 0;
   if (r >= 4095.0f) return 4095;
@@ -93,8 +93,8 @@ uint16_t gw_limited_ms(const float from[GW_NJ], const float to[GW_NJ], uint16_t 
   }
   const float need = step * 1000.0f / GW_SPEED_LIMIT_DEG_S;  // ms
   if ((float)T * 1.005f >= need) return T;
-  const float ticks = ceilf(need / (float)GWR_TICK_MS);
-  const float ms = ticks * (float)GWR_TICK_MS;
+  const float ticks = ceilf(need / (float)GW_TICK_MS);
+  const float ms = ticks * (float)GW_TICK_MS;
   return ms > 60000.0f ? 60000 : (uint16_t)ms;
 }
 
@@ -102,7 +102,7 @@ uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
   // Belt and braces: the tables are already within the speed limit; a ramp from an unknown pose is not.
   T = gw_limited_ms(prev_, target, T);
   // n = max(1, round(T / tick)), in integers (half up)
-  uint16_t n = (uint16_t)(((uint32_t)T + GWR_TICK_MS / 2) / GWR_TICK_MS);
+  uint16_t n = (uint16_t)(((uint32_t)T + GW_TICK_MS / 2) / GW_TICK_MS);
   if (n < 1) n = 1;
   const uint32_t t0 = t_;
   float deg[GW_NJ];

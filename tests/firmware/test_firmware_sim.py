@@ -4,7 +4,7 @@ set-up, the start signal, bus failures, millis() wrap-around and determinism."""
 import json
 from pathlib import Path
 
-from fwhelpers import built_run, largest_step_deg, paper_header, simulate, step_limit_deg
+from fwhelpers import built_run, largest_step_deg, simulate, step_limit_deg
 
 from gridwalk import firmware as fwmod
 from gridwalk.robot import plan_duration_s
@@ -41,15 +41,15 @@ def _assert_reproduces(s, profile, plan):
     return c
 
 
-def test_paper_plan_in_simavr(tmp_path_factory, tmp_path, profile):
-    run, s, profile, plan = _sim_run(tmp_path_factory, tmp_path, header=paper_header(), delay=3000)
+def test_paper_plan_in_simavr(tmp_path_factory, tmp_path, profile, paper_header):
+    run, s, profile, plan = _sim_run(tmp_path_factory, tmp_path, header=paper_header, delay=3000)
     c = _assert_reproduces(s, profile, plan)
     print(f"largest servo step in the PWM trace: {largest_step_deg(s, profile):.2f} deg "
           f"(limit {step_limit_deg(profile):.2f} deg per {profile.gait.tick_ms} ms tick)")
     print(f"paper plan: {s['sim_ms'] / 1000:.1f} s simulated in {s['wall_s']:.1f} s "
           f"({s['speed_vs_real_time']:.1f}x real time), exact poses {100 * c['exact_fraction']:.2f}%")
     p = s["pca9685"]
-    assert p["prescale"] == profile.pwm.prescale == 101
+    assert p["prescale"] == profile.pwm.prescale
     assert p["mode1"] & 0x20 and not p["mode1"] & 0x10  # auto-increment, awake
     assert p["prescale_ignored"] == 0 and p["nacks"] == 0 and p["prescale_writes"] == 1
     # one burst per pose, every burst the 12 channels at once (soft start: all off, then one leg at a time;

@@ -53,7 +53,7 @@ def _usage(args) -> int:
 
 
 def _load(path, gait_set=None):
-    from gridwalk.robot.profile import load_profile
+    from gridwalk.robot import load_profile
 
     return load_profile(path).with_gait_set(gait_set)
 
@@ -61,9 +61,10 @@ def _load(path, gait_set=None):
 def cmd_show(args) -> int:
     import numpy as np
 
-    from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, move_speeds, nominal_motion, servo_limit_violations
+    from gridwalk.robot.checks import servo_limit_violations
+    from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, move_speeds, nominal_motion
     from gridwalk.robot.kinematics import _ik
-    from gridwalk.robot.poses import gait_stability
+    from gridwalk.robot.stability import gait_stability
     from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES
 
     p = _load(args.profile, args.gait_set)
@@ -126,7 +127,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_poses(args) -> int:
-    from gridwalk.robot.ctables import stream_csv
+    from gridwalk.export.robot_tables import stream_csv
     from gridwalk.robot.poses import gait_poses
 
     p = _load(args.profile, args.gait_set)
@@ -145,7 +146,7 @@ def cmd_poses(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from gridwalk.robot.ctables import export
+    from gridwalk.export.robot_tables import export
 
     p = _load(args.profile, args.gait_set)
     try:

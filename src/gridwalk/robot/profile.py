@@ -1,19 +1,41 @@
-"""The robot profile: one TOML file per robot, loaded into a frozen, validated `RobotProfile`.
+"""The robot profile: one TOML file per robot, read into a frozen, validated `RobotProfile`.
 
-Every number the kinematics, gaits, firmware tables and twin use comes from here. Derived geometry
-(L0, gamma0, height0, body radius, phi0) is computed, not stored, so it cannot disagree with its inputs.
+A plain schema: this module checks the numbers and their relations, and needs nothing else of the package (no
+gaits, no kinematics), so any tool can read a profile. Checks that need the gaits (every gait reachable within
+the servo limits) are in `gridwalk.robot.checks`; `gridwalk.robot.load_profile` reads and checks.
+
+Every number the kinematics, gaits, firmware tables and twin use comes from here. Derived geometry (L0, gamma0,
+height0, body radius, phi0) is computed, not stored, so it cannot disagree with its inputs.
+
+A value may be plain (`segment_mm = 50.0`) or carry where it comes from and what is plausible:
+`oscillator_hz = { value = 25000000, range = [23000000, 27000000], source = "PCA9685 datasheet" }`. A value
+outside its own range is refused. `RobotProfile.about("pwm.oscillator_hz")` gives the source and range, and
+`profile_toml` writes a document back with them, so a tool that rewrites a profile keeps them.
+
+Gaits come in named sets (`[gait]` is the default set, `[gait.sets.NAME]` variants overriding some of its
+fields): a set with `servo_limits` is what a robot may run, one without (the authors' `paper` timing) is for
+comparison. `RobotProfile.with_gait_set(name)` selects one; `ik` ("paper" | "exact") says which IK drives the
+servos. `[servos].max_speed_deg_s * load_derating` is the speed limit every gait, the firmware and the twin keep.
+
+Files carry `schema = N`. Older schemas are migrated on reading (`MIGRATIONS`, one function per version step),
+with a `ProfileNote` warning that says what was filled in; unknown fields are refused with the field named.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import re
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from gridwalk.errors import UserError
+from gridwalk.errors import Note, UserError
 from gridwalk.files import read_toml
+
+SCHEMA_VERSION = 3
 
 N_LEGS = 4
 N_JOINTS = 12
@@ -23,10 +45,23 @@ JOINT_NAMES = ("alpha", "beta", "gamma")
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
 
-_PACKAGED = Path(__file__).resolve().parent / "profiles" / "paper_quadruped.toml"
-_REPO = Path(__file__).resolve().parents[3] / "robots" / "paper_quadruped.toml"
-# The repository path when running from a checkout (robots/ links to the packaged file), else the packaged file.
-DEFAULT_PROFILE: Path = _REPO if _REPO.is_file() else _PACKAGED
+# The robot profiles ship in the package (in a checkout, robots/ holds symlinks to them).
+DEFAULT_PROFILE: Path = Path(str(resources.files("gridwalk.robot") / "profiles" / "paper_quadruped.toml"))
+
+# The keys of a value written with its provenance: `key = { value = ..., range = [lo, hi], source = "..." }`.
+PROVENANCE_KEYS = ("value", "range", "source")
+
+
+class ProfileNote(Note):
+    """An older profile schema was migrated on reading: what was filled in (the CLI prints `note: ...`)."""
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a profile value comes from and the range it is plausible in (None: not stated)."""
+
+    source: str = ""
+    range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -84,13 +119,13 @@ class Pwm:
     frequency_hz: float
     count_0deg: int
     count_180deg: int
-    oscillator_hz: int = 25_000_000
+    oscillator_hz: int
 
     @property
     def prescale(self) -> int:
-        """The PCA9685 PRESCALE register: round(osc / (4096 f)) - 1 (datasheet 7.3.5); valid 3..255. The one
-        place it is computed: the firmware gets the number, and only asserts its range."""
-        return int(math.floor(self.oscillator_hz / (4096.0 * self.frequency_hz) + 0.5)) - 1
+        """The PCA9685 PRESCALE register value for frequency_hz: round(osc / (4096 f)) - 1, halves up
+        (datasheet 7.3.5). The firmware writes this number; it is computed here only."""
+        return math.floor(self.oscillator_hz / (4096.0 * self.frequency_hz) + 0.5) - 1
 
 
 IK_KINDS = ("paper", "exact")
@@ -98,9 +133,9 @@ IK_KINDS = ("paper", "exact")
 
 @dataclass(frozen=True)
 class GaitParams:
-    """One named gait set: the shape and timing of every gait. `servo_limits` sets are what a robot may run
+    """One named gait set: the shape and timing of every gait. A `servo_limits` set is what a robot may run
     (moves lengthened to the servo speed limit, every target inside the exact linkage's reach); a set without
-    it (the authors' `paper` timing) is for comparison only and `firmware build` refuses it."""
+    it (the authors' `paper` timing) is for comparison only, and `firmware build` refuses it."""
 
     step_length_mm: float
     lift_height_mm: float
@@ -124,6 +159,29 @@ class GaitParams:
         return self.lean_mm if self.turn_lean_mm is None else self.turn_lean_mm
 
 
+# Arduino UNO pins a stop button or the shield's OE line may use: D2..D13 and A0..A3 (14..17). D0/D1 are the
+# serial line, A4/A5 (18, 19) the I2C bus.
+FREE_PINS = tuple(range(2, 18))
+
+
+@dataclass(frozen=True)
+class Board:
+    stop_button_pin: int = -1  # a push button from this pin to GND (internal pull-up) stops the robot; -1 none
+    oe_pin: int = -1  # pin wired to the PCA9685's /OE (active low); driven high on a bus failure; -1 not wired
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Per-call figures measured on the real floor ([calibration], written by `gridwalk calibrate fit`); their
+    sources and ranges are in the profile's provenance ("calibration.forward_mm_per_call")."""
+
+    forward_mm_per_call: float
+    turn_left_deg_per_call: float
+    turn_right_deg_per_call: float
+    lateral_mm_per_call: float = 0.0  # sideways drift per forward call, + = to the robot's left
+    measured_on: str = ""  # ISO date of the measurement
+
+
 @dataclass(frozen=True)
 class RobotProfile:
     name: str
@@ -131,19 +189,23 @@ class RobotProfile:
     geometry: Geometry
     servos: Servos
     pwm: Pwm
-    gait: GaitParams  # the selected gait set
+    gait: GaitParams
     turn_calls_per_90: tuple[int, int]  # (left, right)
     forward_multiplier: int
     cell_size_mm: float
     source: str = ""  # the file it came from, for messages
+    # "section.key" -> Provenance of the values that state one; not part of equality or the hash (caches).
+    provenance: tuple[tuple[str, Provenance], ...] = field(default=(), compare=False)
+    notes: tuple[str, ...] = field(default=(), compare=False)  # what a schema migration filled in
+    measured: Measured | None = None  # None: not calibrated on a floor (fixed call counts only)
     gait_sets: tuple[GaitParams, ...] = ()  # every named set; the first is the profile's default
-    board: "Board | None" = None
+    board: Board = Board()
     # The [calibration] table's (turn calls, multiplier), which a gait set's own calibration figures override.
-    _calibration: tuple = ()
+    base_calibration: tuple = field(default=(), compare=False)
 
     def __post_init__(self):
-        if not self._calibration:
-            object.__setattr__(self, "_calibration", (self.turn_calls_per_90, self.forward_multiplier))
+        if not self.base_calibration:
+            object.__setattr__(self, "base_calibration", (self.turn_calls_per_90, self.forward_multiplier))
 
     @property
     def ik(self) -> str:
@@ -161,46 +223,33 @@ class RobotProfile:
     def with_gait_set(self, name: str | None) -> "RobotProfile":
         """The same robot with another named gait set (None or "profile": the profile's default)."""
         if name in (None, "profile"):
-            name = self.gait_sets[0].name if self.gait_sets else self.gait.name
+            name = self.gait_set_names[0]
         for g in self.gait_sets or (self.gait,):
             if g.name == name:
-                base = self._calibration
-                return _replace(self, gait=g, turn_calls_per_90=g.turn_calls_per_90 or base[0],
-                                forward_multiplier=g.forward_multiplier or base[1])
+                turn, fm = self.base_calibration
+                return replace(self, gait=g, turn_calls_per_90=g.turn_calls_per_90 or turn,
+                               forward_multiplier=g.forward_multiplier or fm)
         raise UserError(f"robot profile {self.source or self.name}: no gait set {name!r} "
                         f"(known: {', '.join(self.gait_set_names)})")
+
+    def about(self, key: str) -> Provenance | None:
+        """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
+        return dict(self.provenance).get(key)
 
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
         trims = tuple(float(t) for t in trim_deg)
-        s = self.servos
-        servos = _replace(s, trim_deg=trims)
+        servos = replace(self.servos, trim_deg=trims)
         _check_servos(servos, self.source or self.name)
-        return _replace(self, servos=servos)
-
-
-# Arduino UNO pins a stop button or the shield's OE line may use: D2..D13 and A0..A3 (14..17). D0/D1 are the
-# serial line, A4/A5 (18, 19) the I2C bus.
-FREE_PINS = tuple(range(2, 18))
-
-
-@dataclass(frozen=True)
-class Board:
-    stop_button_pin: int = -1  # a push button from this pin to GND (internal pull-up) stops the robot; -1 none
-    oe_pin: int = -1  # pin wired to the PCA9685's /OE (active low); driven high on a bus failure; -1 not wired
-
-
-def _replace(p, **kw):
-    from dataclasses import replace
-
-    return replace(p, **kw)
+        return replace(self, servos=servos)
 
 
 class _Reader:
-    """Pulls typed fields out of a TOML table; every error names the file and the field."""
+    """Pulls typed fields out of a TOML table; every error names the file and the field. A value written as
+    `{ value = ..., range = [lo, hi], source = "..." }` is unwrapped here, its provenance kept in `facts`."""
 
-    def __init__(self, where: str, table: dict, section: str):
-        self.where, self.t, self.section = where, table, section
+    def __init__(self, where: str, table: dict, section: str, facts: dict[str, Provenance]):
+        self.where, self.t, self.section, self.facts = where, table, section, facts
         self.used: set[str] = set()
 
     def _name(self, key: str) -> str:
@@ -216,37 +265,34 @@ class _Reader:
                 raise self.fail(key, "is missing")
             return default
         v = self.t[key]
-        if isinstance(v, dict) and "value" in v:
-            # A physical number with its plausible range and source: { value = .., range = [lo, hi], source = ".." }
-            extra = sorted(set(v) - {"value", "range", "source"})
-            if extra:
-                raise self.fail(key, f"has an unknown field {extra[0]!r} (want value, range, source)")
-            rng = v.get("range")
-            if rng is not None:
-                ok = (isinstance(rng, list) and len(rng) == 2
-                      and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in rng))
-                if not ok or rng[0] > rng[1]:
-                    raise self.fail(key, f"range must be [low, high], got {rng!r}")
-                x = v["value"]
-                if isinstance(x, (int, float)) and not isinstance(x, bool) and not rng[0] <= x <= rng[1]:
-                    raise self.fail(key, f"value {x!r} is outside its stated range {rng!r}")
-            return v["value"]
+        if isinstance(v, dict):
+            v = self._unwrap(key, v)
         return v
 
-    def boolean(self, key: str, default=None) -> bool:
-        v = self.raw(key, default)
-        if not isinstance(v, bool):
-            raise self.fail(key, f"must be true or false, got {v!r}")
+    def _unwrap(self, key: str, t: dict) -> Any:
+        extra = sorted(set(t) - set(PROVENANCE_KEYS))
+        if extra:
+            raise self.fail(f"{key}.{extra[0]}", f"is not a known field (a value table holds "
+                            f"{', '.join(PROVENANCE_KEYS)})")
+        if "value" not in t:
+            raise self.fail(f"{key}.value", "is missing")
+        v, source, rng = t["value"], t.get("source", ""), t.get("range")
+        if not isinstance(source, str):
+            raise self.fail(f"{key}.source", f"must be a string, got {source!r}")
+        if rng is not None:
+            if (not isinstance(rng, list) or len(rng) != 2
+                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                           for x in rng) or rng[0] > rng[1]):
+                raise self.fail(f"{key}.range", f"must be [lo, hi] with lo <= hi, got {rng!r}")
+            for i, x in enumerate(v if isinstance(v, list) else [v]):
+                ok = not isinstance(x, bool) and isinstance(x, (int, float))
+                if ok and not rng[0] <= x <= rng[1]:
+                    at = f"[{i}]" if isinstance(v, list) else ""
+                    raise self.fail(key + at, f"= {x!r} is outside its stated range [{rng[0]}, {rng[1]}]")
+            rng = (rng[0], rng[1])
+        path = f"{self.section}.{key}" if self.section else key
+        self.facts[path] = Provenance(source, rng)
         return v
-
-    def choice(self, key: str, options, default=None) -> str:
-        v = self.string(key, default)
-        if v not in options:
-            raise self.fail(key, f"must be one of {', '.join(map(repr, options))}, got {v!r}")
-        return v
-
-    def has(self, key: str) -> bool:
-        return key in self.t
 
     def number(self, key: str, *, lo=None, hi=None, lo_open=False, default=None) -> float:
         v = self.raw(key, default)
@@ -268,8 +314,8 @@ class _Reader:
             raise self.fail(key, f"must be a string, got {v!r}")
         return v
 
-    def vector(self, key: str, kind: type, *, default=None) -> tuple:
-        v = self.raw(key, default)
+    def vector(self, key: str, kind: type) -> tuple:
+        v = self.raw(key)
         if not isinstance(v, list) or len(v) != N_JOINTS:
             raise self.fail(key, f"must be a list of {N_JOINTS} values (joint order 3*leg+joint), got {v!r}")
         out = []
@@ -280,11 +326,29 @@ class _Reader:
             out.append(kind(x))
         return tuple(out)
 
+    def boolean(self, key: str, default=None) -> bool:
+        v = self.raw(key, default)
+        if not isinstance(v, bool):
+            raise self.fail(key, f"must be true or false, got {v!r}")
+        return v
+
+    def choice(self, key: str, options, default=None) -> str:
+        v = self.string(key, default)
+        if v not in options:
+            raise self.fail(key, f"must be one of {', '.join(map(repr, options))}, got {v!r}")
+        return v
+
+    def has(self, key: str) -> bool:
+        return key in self.t
+
     def sub(self, key: str) -> "_Reader":
-        v = self.raw(key)
+        self.used.add(key)
+        if key not in self.t:
+            raise self.fail(key, "is missing")
+        v = self.t[key]
         if not isinstance(v, dict):
             raise self.fail(key, "must be a table")
-        return _Reader(self.where, v, key)
+        return _Reader(self.where, v, f"{self.section}.{key}" if self.section else key, self.facts)
 
     def done(self) -> None:
         extra = sorted(set(self.t) - self.used)
@@ -320,15 +384,83 @@ def _check_servos(s: Servos, where: str) -> None:
         raise fail("channel", f"uses output {min(dup)} twice")
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Schema versions. MIGRATIONS[n] takes a document of schema n to schema n + 1 (in place) and returns notes
+# saying what it filled in or renamed. To change the schema: bump SCHEMA_VERSION, add MIGRATIONS[old], and
+# give the new field a value the old files meant.
+
+def _from_1(doc: dict) -> list[str]:
+    """Schema 1 had code defaults for these; schema 2 states every robot number in the file."""
+    notes = []
+    filled = {
+        ("servos", "trim_deg"): [0.0] * N_JOINTS,
+        ("servos", "min_deg"): [0.0] * N_JOINTS,
+        ("servos", "max_deg"): [180.0] * N_JOINTS,
+        ("pwm", "oscillator_hz"): 25_000_000,
+    }
+    for (section, key), value in filled.items():
+        table = doc.get(section)
+        if isinstance(table, dict) and key not in table:
+            table[key] = {"value": value, "source": "schema 1 default"}
+            shown = value if not isinstance(value, list) else f"[{value[0]:g}] * {len(value)}"
+            notes.append(f"[{section}].{key} = {shown} (the schema 1 default)")
+    return notes
+
+
+def _from_2(doc: dict) -> list[str]:
+    """Schema 3 adds the servo speed, the IK choice and named gait sets. A schema 2 file's gaits were never
+    checked against the servo speed or the exact linkage: they become a set that keeps its timing but is
+    marked `servo_limits = false`, so `firmware build` refuses it until its gaits are made servo-safe."""
+    notes = []
+    if "ik" not in doc:
+        doc["ik"] = "paper"
+        notes.append('ik = "paper" (the IK schema 2 files were written for)')
+    servos = doc.get("servos")
+    if isinstance(servos, dict):
+        for key, value, src in (("max_speed_deg_s", 600.0, "schema 2 default: MG90S datasheet, 4.8 V, no load"),
+                                ("load_derating", 0.7, "schema 2 default: the paper robot's derating")):
+            if key not in servos:
+                servos[key] = {"value": value, "source": src}
+                notes.append(f"[servos].{key} = {value:g} ({src})")
+    gait = doc.get("gait")
+    if isinstance(gait, dict) and "servo_limits" not in gait:
+        gait["servo_limits"] = False
+        notes.append("[gait].servo_limits = false (gaits not checked against the servo speed: firmware build "
+                     "refuses them; set it to true to have them lengthened)")
+    return notes
+
+
+MIGRATIONS: dict[int, Callable[[dict], list[str]]] = {1: _from_1, 2: _from_2}
+
+
+def migrate(data: dict, where: str = "<profile>") -> tuple[dict, list[str]]:
+    """A document of any known schema -> (a copy at SCHEMA_VERSION, notes of what migration changed)."""
+    schema = data.get("schema")
+    if isinstance(schema, bool) or not isinstance(schema, int):
+        raise UserError(f"robot profile {where}: schema must be an integer, got {schema!r}"
+                        if "schema" in data else f"robot profile {where}: schema is missing")
+    if not 1 <= schema <= SCHEMA_VERSION:
+        raise UserError(f"robot profile {where}: schema must be 1..{SCHEMA_VERSION}, got {schema} (a newer "
+                        f"gridwalk wrote it?)")
+    doc = copy.deepcopy(data)
+    notes: list[str] = []
+    for n in range(schema, SCHEMA_VERSION):
+        changed = MIGRATIONS[n](doc)
+        doc["schema"] = n + 1
+        notes += [f"schema {n} -> {n + 1}: {c}" for c in changed] or [f"schema {n} -> {n + 1}"]
+    return doc, notes
+
+
 def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
-    """Validate a parsed TOML document into a RobotProfile (errors name the field)."""
-    top = _Reader(where, data, "")
-    schema = top.integer("schema")
-    if schema != 1:
-        raise top.fail("schema", f"must be 1, got {schema}")
+    """Validate a parsed TOML document (any known schema) into a RobotProfile (errors name the field).
+    This checks the schema only; `gridwalk.robot.checks.check_profile` adds the checks that need the gaits."""
+    doc, notes = migrate(data, where)
+    facts: dict[str, Provenance] = {}
+    top = _Reader(where, doc, "", facts)
+    top.used.add("schema")
     name = top.string("name")
     description = top.string("description", default="")
-    ik = top.choice("ik", IK_KINDS, default="paper")
+    ik = top.choice("ik", IK_KINDS)
 
     g = top.sub("geometry")
     geometry = Geometry(
@@ -355,17 +487,16 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
                      f"{geometry.L0_mm + geometry.hip_offset_mm:.3f}, got {geometry.toe_out_mm}")
 
     s = top.sub("servos")
-    zeros = [0.0] * N_JOINTS
     servos = Servos(
         channel=s.vector("channel", int),
         sign=s.vector("sign", int),
         neutral_deg=s.vector("neutral_deg", float),
-        trim_deg=s.vector("trim_deg", float, default=zeros),
-        min_deg=s.vector("min_deg", float, default=[0.0] * N_JOINTS),
-        max_deg=s.vector("max_deg", float, default=[180.0] * N_JOINTS),
+        trim_deg=s.vector("trim_deg", float),
+        min_deg=s.vector("min_deg", float),
+        max_deg=s.vector("max_deg", float),
         # A servo turns slower than its no-load figure under load; the derating is stated with its reason.
-        max_speed_deg_s=s.number("max_speed_deg_s", lo=1, hi=10_000, default=600.0),
-        load_derating=s.number("load_derating", lo=0, hi=1, lo_open=True, default=1.0),
+        max_speed_deg_s=s.number("max_speed_deg_s", lo=1, hi=10_000),
+        load_derating=s.number("load_derating", lo=0, hi=1, lo_open=True),
     )
     s.done()
     _check_servos(servos, where)
@@ -377,15 +508,14 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         frequency_hz=p.number("frequency_hz", lo=24, hi=1526),
         count_0deg=p.integer("count_0deg", lo=0, hi=4095),
         count_180deg=p.integer("count_180deg", lo=0, hi=4095),
-        # The PCA9685's internal oscillator is nominally 25 MHz but varies by a few percent per chip.
-        oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000, default=25_000_000),
+        oscillator_hz=p.integer("oscillator_hz", lo=20_000_000, hi=30_000_000),
     )
     p.done()
+    if not 3 <= pwm.prescale <= 255:
+        raise p.fail("frequency_hz", f"needs a PCA9685 prescale of {pwm.prescale} with oscillator_hz "
+                     f"{pwm.oscillator_hz}; the chip takes 3..255")
     if pwm.count_180deg <= pwm.count_0deg:
         raise p.fail("count_180deg", f"must be > count_0deg = {pwm.count_0deg}, got {pwm.count_180deg}")
-    if not 3 <= pwm.prescale <= 255:
-        raise p.fail("frequency_hz", f"{pwm.frequency_hz:g} Hz with oscillator_hz {pwm.oscillator_hz} needs PCA9685 "
-                     f"prescale {pwm.prescale}, outside 3..255")
 
     gt = top.sub("gait")
     base = _gait_params(gt, None, ik)
@@ -416,48 +546,37 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         board = Board(**pins)
 
     c = top.sub("calibration")
-    turn = _turn_calls(c)
+    turn = (c.integer("turn_calls_per_90_left", lo=1, hi=1000), c.integer("turn_calls_per_90_right", lo=1, hi=1000))
     forward_multiplier = c.integer("forward_multiplier", lo=1, hi=1000)
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
+    measured = _measured(c)
     c.done()
     top.done()
 
-    profile = RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier,
-                           cell_size_mm, where, tuple(sets), board, (turn, forward_multiplier))
-    # Every gait must be inside the workspace and servo limits: say which parameter breaks it.
-    from gridwalk.robot.gaits import check_gaits
-
-    for g in profile.gait_sets:
-        check_gaits(profile.with_gait_set(g.name))
-    return profile
+    return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
+                        where, tuple(sorted(facts.items())), tuple(notes), measured, tuple(sets), board)
 
 
 _SET_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
-_GAIT_INTS = ("body_move_ms", "foot_sub_move_ms", "tick_ms", "touchdown_hold_ms")
 
 
 def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
     """A gait set from its table; a named set under [gait.sets] inherits every field it does not give."""
     def get(key, kind, **kw):
         if base is not None and not r.has(key):
-            r.used.add(key)
             return getattr(base, key)
         return kind(key, **kw)
 
     num, integer = r.number, r.integer
-    name = r.string("name", default="standard") if base is None else r.section
+    name = r.string("name", default="standard") if base is None else r.section.rsplit(".", 1)[-1]
     if base is None and not _SET_NAME.fullmatch(name):
         raise r.fail("name", f"must be letters, digits and _ (at most 32), got {name!r}")
-    lean = get("lean_mm", num, lo=0)
-    turn_lean = None
-    if r.has("turn_lean_mm"):
-        turn_lean = r.number("turn_lean_mm", lo=0)
-    elif base is not None:
-        turn_lean = base.turn_lean_mm
+    turn_lean = r.number("turn_lean_mm", lo=0) if r.has("turn_lean_mm") else (
+        base.turn_lean_mm if base is not None else None)
     params = GaitParams(
         step_length_mm=get("step_length_mm", num, lo=0, lo_open=True),
         lift_height_mm=get("lift_height_mm", num, lo=0, lo_open=True),
-        lean_mm=lean,
+        lean_mm=get("lean_mm", num, lo=0),
         turn_angle_deg=get("turn_angle_deg", num, lo=0, hi=90, lo_open=True),
         body_move_ms=get("body_move_ms", integer, lo=1, hi=60000),
         foot_sub_move_ms=get("foot_sub_move_ms", integer, lo=1, hi=60000),
@@ -466,9 +585,11 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
         turn_lean_mm=turn_lean,
         touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
-        servo_limits=get("servo_limits", r.boolean, default=True),
+        servo_limits=get("servo_limits", r.boolean),
         about=r.string("about", default="") if r.has("about") or base is None else "",
-        turn_calls_per_90=_turn_calls(r) if base is not None and r.has("turn_calls_per_90_left") else None,
+        turn_calls_per_90=(r.integer("turn_calls_per_90_left", lo=1, hi=1000),
+                           r.integer("turn_calls_per_90_right", lo=1, hi=1000))
+        if base is not None and r.has("turn_calls_per_90_left") else None,
         forward_multiplier=(r.integer("forward_multiplier", lo=1, hi=1000)
                             if base is not None and r.has("forward_multiplier") else None),
     )
@@ -477,13 +598,110 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
     return params
 
 
-def _turn_calls(r: _Reader) -> tuple[int, int]:
-    return (r.integer("turn_calls_per_90_left", lo=1, hi=1000), r.integer("turn_calls_per_90_right", lo=1, hi=1000))
+MEASURED_FIELDS = ("forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call")
 
 
-def load_profile(path: str | Path | None = None) -> RobotProfile:
-    """Read and validate a robot profile TOML (DEFAULT_PROFILE when path is None)."""
+def _measured(c: _Reader) -> Measured | None:
+    """The measured per-call figures of [calibration]: the three together or none (lateral drift optional)."""
+    got = {k: c.number(k, lo=0, lo_open=True) if k in c.t else None for k in MEASURED_FIELDS}
+    lateral = c.number("lateral_mm_per_call") if "lateral_mm_per_call" in c.t else None
+    date = c.raw("measured_on") if "measured_on" in c.t else ""
+    if hasattr(date, "isoformat"):  # a TOML date
+        date = date.isoformat()
+    if not isinstance(date, str):
+        raise c.fail("measured_on", f"must be a date, got {date!r}")
+    missing = [k for k, v in got.items() if v is None]
+    if len(missing) == len(MEASURED_FIELDS):
+        if lateral is not None or date:
+            raise c.fail(missing[0], "is missing (the measured figures come together)")
+        return None
+    if missing:
+        raise c.fail(missing[0], "is missing (the measured figures come together)")
+    return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
+                    lateral or 0.0, date)
+
+
+def read_profile(path: str | Path | None = None) -> RobotProfile:
+    """Read a robot profile TOML (DEFAULT_PROFILE when path is None) against the schema only; a migrated
+    older schema warns with a ProfileNote. `gridwalk.robot.load_profile` also checks the gaits."""
     path = Path(DEFAULT_PROFILE if path is None else path)
     where = str(path)
-    data = read_toml(path, f"robot profile {where}")
-    return parse_profile(data, where)
+    profile = parse_profile(read_toml(path, f"robot profile {where}"), where)
+    for note in profile.notes:
+        warnings.warn(ProfileNote(f"robot profile {where}: {note}"), stacklevel=2)
+    return profile
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Writing a document back (a tool that updates a value keeps every other value's source and range).
+
+def set_value(doc: dict, key: str, value, *, source: str | None = None, range=None) -> dict:
+    """A copy of `doc` with `key` ("calibration.forward_multiplier") set; a source or range given is stated
+    with it, else the ones already stated are kept."""
+    *parents, last = key.split(".")
+    out = copy.deepcopy(doc)
+    t = out
+    for k in parents:
+        t = t.setdefault(k, {})
+    old = t.get(last)
+    entry = dict(old) if isinstance(old, dict) and "value" in old else {}
+    entry["value"] = value
+    if source is not None:
+        entry["source"] = source
+    if range is not None:
+        entry["range"] = [range[0], range[1]]
+    t[last] = entry if set(entry) != {"value"} else value
+    return out
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"cannot write {v!r} in a profile")
+        return repr(v)
+    if isinstance(v, str):
+        out = []
+        for ch in v:
+            if ch in '"\\':
+                out.append("\\" + ch)
+            elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+                out.append(f"\\u{ord(ch):04x}")
+            else:
+                out.append(ch)
+        return '"' + "".join(out) + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise ValueError(f"cannot write a {type(v).__name__} in a profile")
+
+
+def _toml_key(k: str) -> str:
+    return k if k and all(c.isalnum() or c in "-_" for c in k) else _toml_value(k)
+
+
+def _is_value_table(v) -> bool:
+    return isinstance(v, dict) and "value" in v and set(v) <= set(PROVENANCE_KEYS)
+
+
+def profile_toml(doc: dict) -> str:
+    """A profile document as TOML text: values with provenance as inline tables, sections as [tables].
+    tomllib reads it back to the same document."""
+    lines: list[str] = []
+
+    def table(prefix: str, t: dict) -> None:
+        subs = [(k, v) for k, v in t.items() if isinstance(v, dict) and not _is_value_table(v)]
+        for k, v in t.items():
+            if not (isinstance(v, dict) and not _is_value_table(v)):
+                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+        for k, v in subs:
+            name = f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k)
+            lines.extend(["", f"[{name}]"])
+            table(name, v)
+
+    table("", doc)
+    return "\n".join(lines) + "\n"
