@@ -179,11 +179,11 @@ _DELAY_LINE = "#define GW_START_DELAY_MS 3000\n"
 
 
 def write_sketch(run: Path, profile, sketch: Path, start_delay_ms: int = 3000) -> None:
-    """The complete Arduino sketch folder of a run in `sketch` (which must not exist): the sources, the run's
+    """The complete Arduino sketch folder of a run in `sketch` (new or empty): the sources, the run's
     dataArray.h, gw_profile.h for the run's profile and gait set, and gw_config.h with the start delay, so the
     Arduino IDE builds exactly what `firmware build` builds."""
     fw = firmware_dir()
-    sketch.mkdir(parents=True)
+    sketch.mkdir(parents=True, exist_ok=True)
     for f in sorted((fw / SKETCH).iterdir()):
         if f.suffix in (".ino", ".h", ".cpp"):
             shutil.copy2(f, sketch / f.name)
@@ -343,6 +343,32 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
     return report
 
 
+def arduino_builder_command(sketch: Path, build_path: Path) -> list[str]:
+    """The Arduino IDE's build of a sketch folder (Debian's arduino-builder), the line of toolchain.mk."""
+    facts = _toolchain_lines(firmware_dir() / "toolchain.mk")
+    values = {"BUILD_PATH": build_path, "INO": sketch / f"{SKETCH}.ino"}
+    return [_expand(word, facts, values) for word in facts["ARDUINO_BUILDER"].split()]
+
+
+def sketch(run_path: str, out: str, start_delay_ms: int = 3000, quiet: bool = False) -> Path:
+    """OUT/gridwalk/: the run's complete Arduino sketch folder, not compiled (for Arduino IDE users without
+    avr-gcc). The IDE needs the folder named like the .ino, hence the subfolder."""
+    from gridwalk.robot.checks import refuse_unsafe_gait_set
+
+    run = _run_dir(run_path)
+    profile = load_run_profile(run)
+    refuse_unsafe_gait_set(profile)
+    final = Path(out) / SKETCH
+    if Path(out).exists() and not Path(out).is_dir():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    with atomic_dir(final) as tmp:
+        write_sketch(run, profile, tmp, start_delay_ms)
+    if not quiet:
+        print(f"wrote {final}/ ({SKETCH}.ino, dataArray.h, gw_profile.h, gw_config.h with a start delay of "
+              f"{start_delay_ms} ms): open {final / (SKETCH + '.ino')} in the Arduino IDE, board Arduino Uno")
+    return final
+
+
 def flash_command(hex_path: Path, port: str, baud: int | None = None) -> list[str]:
     """The avrdude command of toolchain.mk, word by word (a port or path with spaces stays one word)."""
     baud = int(toolchain("BAUD_UPLOAD")) if baud is None else baud
@@ -370,10 +396,20 @@ def flash(run_path: str, port: str, baud: int | None = None, dry_run: bool = Fal
 # ---------------------------------------------------------------------------------------------------------
 # CLI
 
+def _check_delay(ms: int) -> None:
+    if not -1 <= ms <= 3_600_000:
+        raise UserError(f"--start-delay-ms: {ms} is out of range (want -1..3600000)")
+
+
 def _cmd_build(args) -> int:
-    if not -1 <= args.start_delay_ms <= 3_600_000:
-        raise UserError(f"--start-delay-ms: {args.start_delay_ms} is out of range (want -1..3600000)")
+    _check_delay(args.start_delay_ms)
     build(args.run_dir, start_delay_ms=args.start_delay_ms)
+    return 0
+
+
+def _cmd_sketch(args) -> int:
+    _check_delay(args.start_delay_ms)
+    sketch(args.run_dir, args.out, start_delay_ms=args.start_delay_ms)
     return 0
 
 
@@ -399,6 +435,12 @@ def register(subparsers) -> None:
     b.add_argument("--start-delay-ms", type=int, default=3000,
                    help="neutral wait before the plan starts (a serial 'start' line starts earlier; -1: wait for it)")
     b.set_defaults(func=_cmd_build)
+    k = sub.add_parser("sketch", help="write the run's complete Arduino sketch folder to OUT/gridwalk/ (no compiling)")
+    k.add_argument("run_dir", metavar="RUN_DIR")
+    k.add_argument("--out", required=True, help="folder to write the sketch folder gridwalk/ into")
+    k.add_argument("--start-delay-ms", type=int, default=3000,
+                   help="neutral wait before the plan starts (a serial 'start' line starts earlier; -1: wait for it)")
+    k.set_defaults(func=_cmd_sketch)
     s = sub.add_parser("sim", help="run the built firmware in simavr; trace and log into RUN_DIR/firmware/sim/")
     s.add_argument("run_dir", metavar="RUN_DIR")
     s.add_argument("--limit-ms", type=float, default=None, help="simulated time limit (default: plan time + margin)")
@@ -411,6 +453,6 @@ def register(subparsers) -> None:
     f.set_defaults(func=_cmd_flash)
 
     def _no_sub(args) -> int:
-        raise UserError("firmware: choose a command: build, sim or flash (see gridwalk firmware --help)")
+        raise UserError("firmware: choose a command: build, sketch, sim or flash (see gridwalk firmware --help)")
 
     fw.set_defaults(func=_no_sub)

@@ -73,3 +73,37 @@ def test_bad_flag_values_are_refused_before_any_work(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.startswith("error: ") and err.count("\n") == 1, (argv, err)
     assert not (run / "firmware").exists()
+
+
+def test_sketch_folder_carries_the_start_delay_and_the_ide_builds_the_same_hex(tmp_path, capsys):
+    """`firmware build --start-delay-ms` reaches the sketch folder's gw_config.h (the IDE has no -D flags), and
+    Debian's arduino-builder, run as an Arduino IDE user would (toolchain.mk's line), makes a byte-identical
+    .hex from that folder. `firmware sketch` writes the same folder without compiling."""
+    import shutil as sh
+
+    run = make_run(tmp_path / "run", plan=SHORT)
+    assert main(["firmware", "build", str(run), "--start-delay-ms", "1234"]) == 0
+    folder = run / "firmware" / "gridwalk"
+    assert "#define GW_START_DELAY_MS 1234\n" in (folder / "gw_config.h").read_text()
+    assert main(["firmware", "sketch", str(run), "--out", str(tmp_path / "ide"), "--start-delay-ms", "1234"]) == 0
+    written = tmp_path / "ide" / "gridwalk"
+    assert sorted(p.name for p in written.iterdir()) == sorted(p.name for p in folder.iterdir())
+    for p in folder.iterdir():
+        assert (written / p.name).read_bytes() == p.read_bytes(), p.name
+    assert sh.which("arduino-builder"), "arduino-builder missing: `make apt` installs it (Debian arduino-builder)"
+    cmd = fwmod.arduino_builder_command(written, tmp_path / "ab")
+    (tmp_path / "ab").mkdir()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert (tmp_path / "ab" / "gridwalk.ino.hex").read_bytes() == (run / "firmware" / "gridwalk.hex").read_bytes()
+
+
+def test_paper_gait_set_is_refused_for_the_robot(tmp_path):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    (run / "config.toml").write_text('gait_set = "paper"\n')
+    for sub in (["build"], ["sketch", "--out", str(tmp_path / "o")]):
+        r = _cli("firmware", sub[0], str(run), *sub[1:])
+        assert r.returncode == 2 and r.stderr.count("\n") == 1
+        assert r.stderr.startswith("error: gait set 'paper' is not for the robot: gait 'forward': 20 of 29 moves "
+                                   "faster than the servos' 420 deg/s")
+    assert not (run / "firmware").exists() and not (tmp_path / "o").exists()
