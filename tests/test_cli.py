@@ -34,7 +34,7 @@ def test_run_writes_every_output(work, capsys):
     assert main(["run", "--map", "paper.txt", "--out", "out"]) == 0
     files = sorted(p.name for p in (work / "out").iterdir())
     assert files == ["config.toml", "dataArray.h", "map.txt", "plan.json", "q_table.csv", "q_table.npy",
-                     "robot.toml", "training.csv"]
+                     "report", "robot.toml", "training.csv"]
     plan = json.loads((work / "out" / "plan.json").read_text())
     assert plan["actions"] == PAPER_ROUTE
     assert plan["map"] == list(PAPER) and plan["start"] == [0, 0] and plan["goal"] == [3, 3]
@@ -45,9 +45,10 @@ def test_run_writes_every_output(work, capsys):
     assert sum(s["count"] for s in plan["motion"]) == 95 and plan["gait_set"] == "standard"
     assert plan["estimated_robot_seconds"] < plan["estimated_robot_seconds_by_mode"]["paper"]
     # The estimate is the robot's own pose stream of this very plan, read from the run's profile copy.
+    from gridwalk.motion import read_plan
     from gridwalk.robot import load_profile, plan_poses
 
-    stream = plan_poses(load_profile(work / "out" / "robot.toml"), plan["motion"])
+    stream = plan_poses(load_profile(work / "out" / "robot.toml"), read_plan(plan["motion"]))
     assert plan["estimated_robot_seconds"] == pytest.approx(stream.duration_s) == pytest.approx(461.94)
     q = np.load(work / "out" / "q_table.npy")
     assert q.shape == (16, 4)

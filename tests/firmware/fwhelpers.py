@@ -153,8 +153,10 @@ def simulate(run: Path, out: Path, limit_ms: float, send: list[str] | None = Non
         args += ["--send", item]
     s = fwmod.simulate(run / "firmware" / "gridwalk.elf", out, limit_ms, send_start_ms=None,
                        extra=args + list(extra), build_dir=run / "firmware" / "build")
+    from gridwalk.motion import read_plan
+
     profile = fwmod.load_run_profile(run)
-    plan = json.loads((run / "plan.json").read_text())["motion"]
+    plan = read_plan(json.loads((run / "plan.json").read_text())["motion"])
     return s, profile, plan
 
 
@@ -162,7 +164,9 @@ def trace_deg(summary: dict, profile):
     """(t_ms (N,), servo degrees (N, 12) in joint order, on (N, 12): the channel had a pulse) of a PWM trace."""
     import numpy as np
 
-    times, poses = fwmod.read_trace(Path(summary["trace"]))
+    from gridwalk.simcheck import read_trace
+
+    times, poses = read_trace(Path(summary["trace"]))
     ch = list(profile.servos.channel)
     c = np.array([[p[k] for k in ch] for p in poses], dtype=float).reshape(-1, 12)
     p = profile.pwm

@@ -90,7 +90,7 @@ def test_sketch_folder_carries_the_start_delay_and_the_ide_builds_the_same_hex(t
     assert sorted(p.name for p in written.iterdir()) == sorted(p.name for p in folder.iterdir())
     for p in folder.iterdir():
         assert (written / p.name).read_bytes() == p.read_bytes(), p.name
-    assert sh.which("arduino-builder"), "arduino-builder missing: `make apt` installs it (Debian arduino-builder)"
+    assert sh.which("arduino-builder"), "arduino-builder is missing: `make apt` installs it"
     cmd = fwmod.arduino_builder_command(written, tmp_path / "ab")
     (tmp_path / "ab").mkdir()
     r = subprocess.run(cmd, capture_output=True, text=True)

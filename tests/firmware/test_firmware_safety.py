@@ -113,7 +113,7 @@ def test_bus_failure_retries_then_all_off(tmp_path_factory, tmp_path, fail_for, 
     assert p["fail_transactions"] == fail_for
     if recovers:
         assert lines[-1] == "done" and p["all_led_off_writes"] == 0
-        from gridwalk.firmware import check_against_plan
+        from gridwalk.simcheck import check_against_plan
 
         c = check_against_plan(s, profile, plan)
         assert c["poses"] == c["expected_poses"] and c["max_count_diff"] <= 1

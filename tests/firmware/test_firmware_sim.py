@@ -7,7 +7,9 @@ from pathlib import Path
 from fwhelpers import built_run, largest_step_deg, simulate, step_limit_deg
 
 from gridwalk import firmware as fwmod
+from gridwalk.motion import read_plan
 from gridwalk.robot import plan_duration_s
+from gridwalk.simcheck import check_against_plan, read_trace
 
 SHORT = [{"primitive": "forward", "count": 1}, {"primitive": "turn_left", "count": 2},
          {"primitive": "reverse", "count": 1}, {"primitive": "turn_right", "count": 1}]
@@ -17,7 +19,7 @@ SOFT_START_MS = 1000  # four legs, 250 ms apart
 def _sim_run(factory, tmp_path, plan=None, header=None, delay=700, send=True, extra=(), limit_ms=None):
     run = built_run(factory, plan=plan, header=header, delay=delay)
     profile = fwmod.load_run_profile(run)
-    plan = json.loads((run / "plan.json").read_text())["motion"]
+    plan = read_plan(json.loads((run / "plan.json").read_text())["motion"])
     if limit_ms is None:
         limit_ms = 5000 + SOFT_START_MS + 1000 * plan_duration_s(profile, plan) * 1.05 + max(delay, 0)
     s, profile, plan = simulate(run, tmp_path / "sim", limit_ms, start=send, extra=extra)
@@ -25,7 +27,7 @@ def _sim_run(factory, tmp_path, plan=None, header=None, delay=700, send=True, ex
 
 
 def _assert_reproduces(s, profile, plan):
-    c = fwmod.check_against_plan(s, profile, plan)
+    c = check_against_plan(s, profile, plan)
     assert c["end"] == "done"
     assert c["poses"] == c["expected_poses"]
     assert c["max_count_diff"] <= 1
@@ -33,7 +35,7 @@ def _assert_reproduces(s, profile, plan):
     assert c["worst_move_time_error"] <= 0.05
     assert c["log_ends_done"] and not c["moved_after_done"]
     lines = [ln["text"] for ln in s["lines"]]
-    assert lines == ["power-on", "ready"] + [f"step {i + 1}/{len(plan)} {st['primitive']} x{st['count']}"
+    assert lines == ["power-on", "ready"] + [f"step {i + 1}/{len(plan)} {st.primitive} x{st.count}"
                                              for i, st in enumerate(plan)] + ["done"]
     # No servo steps faster than the speed limit allows, soft start included (a channel switched on from
     # off is not a step: its position before was unknown).
@@ -54,7 +56,7 @@ def test_paper_plan_in_simavr(tmp_path_factory, tmp_path, profile, paper_header)
     assert p["prescale_ignored"] == 0 and p["nacks"] == 0 and p["prescale_writes"] == 1
     # one burst per pose, every burst the 12 channels at once (soft start: all off, then one leg at a time;
     # then the plan's stream)
-    times, poses = fwmod.read_trace(Path(s["trace"]))
+    times, poses = read_trace(Path(s["trace"]))
     assert p["bursts"] == c["expected_poses"] + 5
     assert all(sum(v >= 0 for v in pose) == 12 for pose in poses)
     on = [sum(v > 0 for v in pose) for pose in poses[:5]]
@@ -65,7 +67,7 @@ def test_paper_plan_in_simavr(tmp_path_factory, tmp_path, profile, paper_header)
 def test_delay_start_and_neutral_wait(tmp_path_factory, tmp_path):
     run, s, profile, plan = _sim_run(tmp_path_factory, tmp_path, plan=SHORT, delay=700, send=False)
     _assert_reproduces(s, profile, plan)
-    times, _ = fwmod.read_trace(Path(s["trace"]))
+    times, _ = read_trace(Path(s["trace"]))
     ready = s["lines"][1]["t_ms"]
     assert times[4] < ready  # standing in neutral (soft start done) before "ready"
     assert 700 <= times[5] - ready <= 720  # the plan's t = 0 comes after the configured delay
@@ -75,7 +77,7 @@ def test_serial_start_only(tmp_path_factory, tmp_path):
     """With -1 only "start" starts; one typed during the soft start waits for "ready"."""
     run, s, profile, plan = _sim_run(tmp_path_factory, tmp_path, plan=SHORT, delay=-1, send=True)
     _assert_reproduces(s, profile, plan)
-    times, _ = fwmod.read_trace(Path(s["trace"]))
+    times, _ = read_trace(Path(s["trace"]))
     ready = s["lines"][1]["t_ms"]
     assert ready <= times[5] <= ready + 5
 
