@@ -150,3 +150,9 @@ def test_golden_gait_streams_reproduce(exported, name):
     rows = list(csv.reader(io.StringIO((exported / f"golden/gait_{name}.csv").read_text())))
     assert rows[0][:2] == ["t_ms", "deg0"] and len(rows[0]) == 25 and len(rows) == len(s) + 1
     assert [int(x) for x in rows[-1][13:]] == s.counts[-1].tolist()
+    # The generated tables themselves keep the servo speed limit: each move's largest servo change (from the
+    # pose before it, neutral for the first) over its time, from the golden file alone.
+    deg = np.array([s.deg[0]] + [m["deg"] for m in data["moves"]])
+    ms = np.array([m["ms"] for m in data["moves"]])
+    speed = np.abs(np.diff(deg, axis=0)).max(axis=1) * 1000.0 / ms
+    assert speed.max() <= P.servos.speed_limit_deg_s + 1e-3

@@ -213,3 +213,46 @@ def test_bad_plans_refused_where_they_are_read(plan, words):
 def test_a_read_plan_is_the_planners_steps():
     steps = [MotionStep("forward", 9, 0, "cell 1 of 1"), MotionStep("stand", 2, 1, "")]
     assert read_plan([s.as_dict() for s in steps]) == steps
+
+
+@pytest.mark.parametrize("name", GAIT_NAMES)
+def test_shipped_gaits_keep_the_servo_speed_and_the_exact_reach(name):
+    """Every move of the shipped set within 420 deg/s, every target inside the exact linkage's reach (the
+    hip-roll offset counted) with 1.75 mm of the 100 mm leg to spare, whichever IK the profile uses."""
+    from gridwalk.robot.gaits import move_speeds
+    from gridwalk.robot.kinematics import _ik
+
+    g = gait(P, name)
+    assert move_speeds(P, g).max() <= P.servos.speed_limit_deg_s
+    assert solve(P, g.feet, "exact").ok.all()
+    with np.errstate(all="ignore"):
+        assert _ik(P.geometry, g.feet, exact=True)[3].max() < 98.25
+
+
+def test_too_short_timings_get_lengthened_moves():
+    """A set with 20 ms foot moves and 100 ms body moves: every move is stretched to whole ticks that keep the
+    limit, none is shortened, and the same feet are played."""
+    from dataclasses import replace
+
+    from gridwalk.robot.gaits import move_speeds
+
+    fast = replace(P, gait=replace(P.gait, foot_sub_move_ms=20, body_move_ms=100))
+    for name in ("forward", "turn_left"):
+        g, base = gait(fast, name), gait(P, name)
+        assert np.array_equal(g.feet, base.feet)
+        assert move_speeds(fast, g).max() <= fast.servos.speed_limit_deg_s
+        assert (g.ms % fast.gait.tick_ms == 0).all() and (g.ms >= g.base_ms).all()
+        assert len(g.lengthened) > len(base.lengthened)
+        # the body moves too: 100 ms is faster than the servos for a 14 mm lean
+        assert any(g.labels[i].startswith("lean") for i in g.lengthened)
+    # the paper set is played as the authors wrote it, however fast
+    assert gait(PAPER, "forward").lengthened == ()
+
+
+def test_prescale_is_checked_as_a_whole():
+    """oscillator 30 MHz at 24 Hz needs prescale 304, which the 8-bit register cannot hold (the firmware used to
+    write 304 & 0xFF = 48): refused in Python; the shipped profile's 101 is what C asserts and writes."""
+    from dataclasses import replace
+
+    assert P.pwm.prescale == 101
+    assert replace(P.pwm, oscillator_hz=30_000_000, frequency_hz=24.0).prescale == 304

@@ -288,3 +288,11 @@ def test_profile_is_hashable_and_trim_is_checked():
     assert q.servos.trim_deg == (1.5,) * 12 and p.servos.trim_deg == (0.0,) * 12
     with pytest.raises(UserError, match=r"trim_deg\[0\]"):
         p.with_trim([90.0] + [0.0] * 11)
+
+
+def test_prescale_out_of_range_is_refused(tmp_path):
+    data = _data()
+    data["pwm"]["oscillator_hz"] = {"value": 27_000_000, "range": [23_000_000, 27_000_000], "source": "x"}
+    data["pwm"]["frequency_hz"] = 24.0
+    with pytest.raises(UserError, match=r"\[pwm\]\.frequency_hz needs a PCA9685 prescale of 274"):
+        load_profile(_write(tmp_path, data))
