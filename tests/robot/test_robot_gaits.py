@@ -230,20 +230,20 @@ def test_shipped_gaits_keep_the_servo_speed_and_the_exact_reach(name):
 
 
 def test_too_short_timings_get_lengthened_moves():
-    """A set with 20 ms foot moves and 100 ms body moves: every move is stretched to whole ticks that keep the
+    """A set with 20 ms foot and body moves: every move is stretched to whole ticks that keep the
     limit, none is shortened, and the same feet are played."""
     from dataclasses import replace
 
     from gridwalk.robot.gaits import move_speeds
 
-    fast = replace(P, gait=replace(P.gait, foot_sub_move_ms=20, body_move_ms=100))
+    fast = replace(P, gait=replace(P.gait, foot_sub_move_ms=20, body_move_ms=20))
     for name in ("forward", "turn_left"):
         g, base = gait(fast, name), gait(P, name)
         assert np.array_equal(g.feet, base.feet)
         assert move_speeds(fast, g).max() <= fast.servos.speed_limit_deg_s
         assert (g.ms % fast.gait.tick_ms == 0).all() and (g.ms >= g.base_ms).all()
         assert len(g.lengthened) > len(base.lengthened)
-        # the body moves too: 100 ms is faster than the servos for a 14 mm lean
+        # the body moves too: 20 ms is faster than the servos for a 14 mm lean
         assert any(g.labels[i].startswith("lean") for i in g.lengthened)
     # the paper set is played as the authors wrote it, however fast
     assert gait(PAPER, "forward").lengthened == ()
