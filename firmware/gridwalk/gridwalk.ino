@@ -1,22 +1,22 @@
 // gridwalk firmware for the Arduino UNO + PCA9685 servo shield, 12-servo quadruped.
 //
-// What it does, from the first second (docs/firmware.md, "Power-on, reset, stop"):
-// - Power-on (the shield's PCA9685 starts asleep with every output off; the servo positions are unknown):
-//   "power-on", then a soft start: the legs are switched on one at a time, in neutral, GW_SOFT_START_LEG_MS
-//   apart, so only three servos jump (and draw their surge) at once. "ready", then the start rule:
-//   GW_START_DELAY_MS in neutral or a serial "start" (with GW_START_DELAY_MS = -1, only "start").
-// - Any other reset (reset button, the DTR auto-reset when a serial monitor opens, brown-out, watchdog):
-//   the PCA9685 still drives the last pose. "reset: not a power-on, waiting for start", its pose is read
-//   back and ramped to neutral within the servo speed limit (the chip is never put to sleep, which would cut
-//   the PWM), "ready", and it waits for an explicit "start": a reset never walks the plan again on its own.
-//   Told apart by a magic word in .noinit RAM and the PCA9685's MODE1/PRESCALE (MCUSR is useless on a UNO:
+// What it does from the first second (docs/firmware.md, "Power-on, reset, stop"):
+// - Power-on (the shield's PCA9685 starts asleep, every output off; servo positions unknown): "power-on", then
+//   a soft start: the legs are switched on one at a time into neutral, GW_SOFT_START_LEG_MS apart, so only
+//   three servos jump (and draw their surge) at once. Then the session: "ready", and the start rule
+//   (GW_START_DELAY_MS in neutral or a serial "start"; -1: only "start").
+// - Any other reset (reset button, the DTR auto-reset when a serial monitor opens, brown-out, watchdog): the
+//   PCA9685 still drives the last pose. "reset: not a power-on, waiting for start"; the pose is read back and
+//   ramped to neutral within the servo speed limit (the chip is never put to sleep, which would cut the PWM),
+//   and the session waits for an explicit command: a reset never walks the plan again on its own. Told apart
+//   by a magic word in .noinit RAM and the PCA9685's MODE1/PRESCALE/LED registers (MCUSR is useless on a UNO:
 //   Optiboot clears it before the sketch runs).
-// - While walking, the console (and the stop button, if the profile has one) is read every tick: "stop" or
-//   "s" holds the pose after the current tick, prints "stopped at step i/n" and waits for "start", which
-//   ramps to neutral and walks the plan from step 1.
-// - A servo-bus transfer that fails is retried GW_I2C_TRIES times; if the bus stays down, ALL_LED_OFF is
-//   tried (and OE driven high where the shield wires it), "error: ..." printed, and the MCU halts.
-// - After the plan: neutral, "done", halt. The watchdog (GW_WATCHDOG) turns a hang into a reset, which waits.
+// - Walking: gw_session reads the serial line every tick (frames and line mode, docs/protocol.md); `stop`/`s`
+//   or the stop button (profile [board]) holds the pose after the current tick.
+// - A servo-bus transfer that fails is tried GW_I2C_TRIES times; if the bus stays down, ALL_LED_OFF is tried
+//   (and OE driven high where the shield wires it), "error: ..." printed, and the MCU halts.
+// - The watchdog (GW_WATCHDOG) turns a hang into a reset, which then waits.
+// The active plan is the one received over the link (EEPROM) or else the one compiled in (dataArray.h).
 //
 // dataArray.h comes from `gridwalk run`, gw_profile.h from `gridwalk robot export`; `gridwalk firmware
 // build RUN_DIR` puts both beside this file in RUN_DIR/firmware/gridwalk/ so it opens in the Arduino IDE.
@@ -27,17 +27,17 @@
 #include <string.h>
 
 #include "gw_config.h"
-#include "gw_console.h"
 #include "gw_motion.h"
 #include "gw_pca9685.h"
 #include "gw_robot.h"
 #include "gw_runner.h"
+#include "gw_session.h"
 
 static GwPca9685 pca;
 static GwMover mover;
-static uint32_t plan_start_ms;
 static uint8_t ch_first, ch_count;
 static int8_t slot_of_joint[GW_NJ];  // index into the burst of joint j
+static bool session_begun;            // input is the session's only once it has begun
 
 // Survive every reset but a power loss (the C runtime does not clear .noinit): a power-on finds garbage.
 #define GW_BOOT_MAGIC 0x6777426FUL
@@ -68,134 +68,12 @@ static void halt() {
   Serial.flush();
   wdt_disable();
   cli();
-  set_sleep_mode(SLEEP_MODE_PWR_DOWN);
+  set_sleep_mode(SLEEP_MODE_PWR_DOWN);  // the PCA9685 keeps holding the last pose
   sleep_enable();
   sleep_cpu();
   for (;;) {
   }
 }
-
-// --- console and stop button ---------------------------------------------------------------------
-struct Requests {
-  bool stop;
-  bool start;
-};
-static Requests req;
-static GwLineReader reader;
-
-static void cmd_stop(const char *, void *ctx) { ((Requests *)ctx)->stop = true; }
-static void cmd_start(const char *, void *ctx) { ((Requests *)ctx)->start = true; }
-
-static const char kStop[] GW_CONSOLE_PROGMEM = "stop";
-static const char kS[] GW_CONSOLE_PROGMEM = "s";
-static const char kStart[] GW_CONSOLE_PROGMEM = "start";
-static const GwCommand kCommands[] GW_CONSOLE_PROGMEM = {
-    {kStop, cmd_stop},
-    {kS, cmd_stop},
-    {kStart, cmd_start},
-};
-
-static void console_poll() {
-  while (Serial.available() > 0) {
-    if (!reader.feed((uint8_t)Serial.read())) continue;
-    if (gw_console_dispatch(kCommands, sizeof kCommands / sizeof kCommands[0], reader.line(), &req) ==
-        GW_CONSOLE_UNKNOWN) {
-      Serial.print(F("error: unknown command: "));
-      Serial.println(reader.line());
-    }
-  }
-}
-
-#if GW_STOP_BUTTON_PIN >= 0
-static uint32_t button_low_since;
-static bool button_low;
-#endif
-
-// The stop button: pressed = low (to GND, internal pull-up) for GW_BUTTON_DEBOUNCE_MS.
-static bool button_pressed() {
-#if GW_STOP_BUTTON_PIN >= 0
-  const uint32_t now = millis();
-  if (digitalRead(GW_STOP_BUTTON_PIN) == LOW) {
-    if (!button_low) {
-      button_low = true;
-      button_low_since = now;
-    }
-    return gw_reached(now, button_low_since, GW_BUTTON_DEBOUNCE_MS);
-  }
-  button_low = false;
-#endif
-  return false;
-}
-
-static bool stop_requested() {
-  console_poll();
-  if (button_pressed()) req.stop = true;
-  return req.stop;
-}
-
-// --- servo output ----------------------------------------------------------------------------------
-static void map_channels() {
-  uint8_t lo = 255, hi = 0;
-  for (uint8_t j = 0; j < GW_NJ; j++) {
-    const uint8_t ch = gwr_channel(j);
-    if (ch < lo) lo = ch;
-    if (ch > hi) hi = ch;
-  }
-  ch_first = lo;
-  ch_count = (uint8_t)(hi - lo + 1);
-  for (uint8_t j = 0; j < GW_NJ; j++) slot_of_joint[j] = (int8_t)(gwr_channel(j) - lo);
-}
-
-// One burst of all our channels; joints whose bit is clear in `on_mask` (and channels between ours) are off.
-static uint8_t write_burst(const uint16_t counts[GW_NJ], uint16_t on_mask) {
-  uint16_t off[16];
-  for (uint8_t i = 0; i < ch_count; i++) off[i] = 0xFFFF;
-  for (uint8_t j = 0; j < GW_NJ; j++) {
-    if (on_mask & (1U << j)) off[slot_of_joint[j]] = counts[j];
-  }
-  uint8_t err = 0;
-  for (uint8_t attempt = 0; attempt < GW_I2C_TRIES; attempt++) {
-    err = pca.write_channels(ch_first, ch_count, off);
-    if (!err) return 0;
-    pca.recover();
-  }
-  return err;
-}
-
-class UnoIo : public GwRunnerIo {
- public:
-#ifdef GW_TEST_HANG_AT_STEP
-  // Tests only: hang (without feeding the watchdog) when this plan step begins.
-  void hang_if(uint16_t i) {
-    if (i == GW_TEST_HANG_AT_STEP) for (;;) {
-      }
-  }
-#endif
-  uint8_t wait_until(uint32_t t_rel) {
-    for (;;) {
-      feed();
-      if (stop_requested()) return GW_STOPPED;
-      if (gw_reached(millis(), plan_start_ms, t_rel)) return 0;
-      idle();
-    }
-  }
-  uint8_t write_pose(const uint16_t counts[GW_NJ]) { return write_burst(counts, 0x0FFF); }
-  void log_step(uint16_t i, uint16_t n, uint8_t prim, uint16_t count) {
-#ifdef GW_TEST_HANG_AT_STEP
-    hang_if(i);
-#endif
-    Serial.print(F("step "));
-    Serial.print(i);
-    Serial.print('/');
-    Serial.print(n);
-    Serial.print(' ');
-    Serial.print(GWR_PRIM_NAME(prim));
-    Serial.print(F(" x"));
-    Serial.println(count);
-  }
-};
-
-static UnoIo io;
 
 // The bus is down: switch every output off so no servo keeps fighting, say so, and wait safely.
 static void fail_i2c(uint8_t err) {
@@ -223,6 +101,98 @@ static void fail_i2c(uint8_t err) {
   halt();
 }
 
+#if GW_STOP_BUTTON_PIN >= 0
+static uint32_t button_low_since;
+static bool button_low;
+#endif
+
+// The stop button: pressed = low (to GND, internal pull-up) for GW_BUTTON_DEBOUNCE_MS.
+static bool button_pressed() {
+#if GW_STOP_BUTTON_PIN >= 0
+  const uint32_t now = millis();
+  if (digitalRead(GW_STOP_BUTTON_PIN) == LOW) {
+    if (!button_low) {
+      button_low = true;
+      button_low_since = now;
+    }
+    return gw_reached(now, button_low_since, GW_BUTTON_DEBOUNCE_MS);
+  }
+  button_low = false;
+#endif
+  return false;
+}
+
+static void map_channels() {
+  uint8_t lo = 255, hi = 0;
+  for (uint8_t j = 0; j < GW_NJ; j++) {
+    const uint8_t ch = gwr_channel(j);
+    if (ch < lo) lo = ch;
+    if (ch > hi) hi = ch;
+  }
+  ch_first = lo;
+  ch_count = (uint8_t)(hi - lo + 1);
+  for (uint8_t j = 0; j < GW_NJ; j++) slot_of_joint[j] = (int8_t)(gwr_channel(j) - lo);
+}
+
+// One burst of all our channels; joints whose bit is clear in `on_mask` (and channels between ours) are off.
+// A failed transfer is tried again (the bus restarted in between) up to GW_I2C_TRIES times in all.
+static uint8_t write_burst(const uint16_t counts[GW_NJ], uint16_t on_mask) {
+  uint16_t off[16];
+  for (uint8_t i = 0; i < ch_count; i++) off[i] = 0xFFFF;
+  for (uint8_t j = 0; j < GW_NJ; j++) {
+    if (on_mask & (1U << j)) off[slot_of_joint[j]] = counts[j];
+  }
+  uint8_t err = 0;
+  for (uint8_t attempt = 0; attempt < GW_I2C_TRIES; attempt++) {
+    err = pca.write_channels(ch_first, ch_count, off);
+    if (!err) return 0;
+    pca.recover();
+  }
+  return err;
+}
+
+class UnoIo : public GwRunnerIo {
+ public:
+  void wait_until(uint32_t t_rel) {
+    while (!gw_reached(millis(), gw_plan_t0, t_rel)) {
+      feed();
+      if (session_begun) gw_session_service();  // frames and commands are answered while the servos move
+      idle();
+    }
+  }
+  uint8_t write_pose(const uint16_t counts[GW_NJ]) {
+    // hold the pose of the last tick
+    if (gw_session_stop_asked() || button_pressed()) return GW_RUN_STOPPED;
+    const uint8_t err = write_burst(counts, 0x0FFF);
+    if (!err) gw_session_pose_written(counts);
+    return err;
+  }
+#ifdef GW_TEST_HANG
+  // Tests only (-DGW_TEST_HANG): hang, without feeding the watchdog, when plan step 2 begins.
+  void hang_if(uint16_t i) {
+    if (i == 2) for (;;) {
+      }
+  }
+#endif
+  void log_step(uint16_t i, uint16_t n, uint8_t prim, uint16_t count) {
+#ifdef GW_TEST_HANG
+    hang_if(i);
+#endif
+    Serial.print(F("step "));
+    Serial.print(i);
+    Serial.print('/');
+    Serial.print(n);
+    Serial.print(' ');
+    Serial.print(GWR_PRIM_NAME(prim));
+    Serial.print(F(" x"));
+    Serial.println(count);
+  }
+};
+
+static UnoIo io;
+
+void gw_board_fault(uint8_t err) { fail_i2c(err); }
+
 static void hold_ms(uint32_t ms) {
   const uint32_t t0 = millis();
   while (!gw_reached(millis(), t0, ms)) {
@@ -235,10 +205,9 @@ static void hold_ms(uint32_t ms) {
 // true if the PCA9685 is awake with our prescale and auto-increment and drives a pulse on every servo
 // channel: then `held` is that pose in servo degrees.
 static bool read_back(float held[GW_NJ]) {
-  uint8_t mode[2];
-  uint8_t pre;
-  if (pca.read_regs(GW_PCA_MODE1, 1, mode) || pca.read_regs(GW_PCA_PRESCALE, 1, &pre)) return false;
-  if ((mode[0] & GW_PCA_MODE1_SLEEP) || !(mode[0] & GW_PCA_MODE1_AI) || pre != GW_PCA9685_PRESCALE) return false;
+  uint8_t mode, pre;
+  if (pca.read_regs(GW_PCA_MODE1, 1, &mode) || pca.read_regs(GW_PCA_PRESCALE, 1, &pre)) return false;
+  if ((mode & GW_PCA_MODE1_SLEEP) || !(mode & GW_PCA_MODE1_AI) || pre != GW_PCA9685_PRESCALE) return false;
   uint8_t buf[4 * 16];
   if (pca.read_regs((uint8_t)(GW_PCA_LED0_ON_L + 4 * ch_first), (uint8_t)(4 * ch_count), buf)) return false;
   for (uint8_t j = 0; j < GW_NJ; j++) {
@@ -271,24 +240,8 @@ static void soft_start(const uint16_t neutral[GW_NJ]) {
     err = write_burst(neutral, mask);
     if (!err) hold_ms(GW_SOFT_START_LEG_MS);
   }
+  if (!err) gw_session_pose_written(neutral);
   if (err) fail_i2c(err);
-}
-
-static void wait_for_start(bool power_on) {
-  const uint32_t t0 = millis();
-  req.start = false;
-  for (;;) {
-    feed();
-    console_poll();
-    if (req.start) return;
-#if GW_START_DELAY_MS >= 0
-    if (power_on && gw_reached(millis(), t0, (uint32_t)GW_START_DELAY_MS)) return;
-#else
-    (void)power_on;
-    (void)t0;
-#endif
-    idle();
-  }
 }
 
 void setup() {
@@ -300,7 +253,6 @@ void setup() {
   const bool magic = boot_magic == GW_BOOT_MAGIC;
   boot_magic = GW_BOOT_MAGIC;
   pca.init_bus(GW_PCA9685_ADDR, GW_I2C_HZ);
-
   float neutral[GW_NJ];
   gw_neutral_deg(neutral);
   uint16_t counts[GW_NJ];
@@ -314,52 +266,27 @@ void setup() {
 #if GW_WATCHDOG
   wdt_enable(GW_WATCHDOG_TIMEOUT);
 #endif
-  uint16_t bad = 0;
-  if (gw_plan_check(&bad)) {
-    Serial.print(F("error: plan step "));
-    Serial.print(bad + 1);
-    Serial.println(F(" has an unknown primitive or a zero count"));
-    halt();
-  }
-  plan_start_ms = millis();
   if (holding) {
-    // The servos hold the pose of before the reset: keep the PWM running and ramp to neutral from there.
+    // The servos hold the pose of before the reset: keep the PWM running and ramp to neutral from there,
+    // within the speed limit (the mover lengthens the stand move as far as a servo needs).
     uint8_t err = pca.resume();
+    gw_plan_t0 = millis();
     mover.reset(held, 0);
-    req.stop = false;
-    if (!err) err = mover.move(io, neutral, gw_stand_ms());
-    if (err == GW_STOPPED) err = 0;  // a stop while standing up: stay where it is
-    if (err) fail_i2c(err);
+    GwFeet stand;
+    if (!err) err = mover.move(io, neutral, gw_gait_get_move(GW_GAIT_STAND, 0, stand));
+    if (err && err != GW_RUN_STOPPED) fail_i2c(err);
   } else {
     soft_start(counts);
-    mover.reset(neutral, 0);
   }
 #if GW_OE_PIN >= 0
   pinMode(GW_OE_PIN, OUTPUT);
   digitalWrite(GW_OE_PIN, LOW);  // outputs enabled once the chip holds a safe pose
 #endif
-  Serial.println(F("ready"));
-  wait_for_start(power_on);
-  for (;;) {
-    req.stop = false;
-    plan_start_ms = millis();
-    float pose[GW_NJ];
-    memcpy(pose, mover.pose(), sizeof pose);
-    mover.reset(pose, 0);
-    uint16_t step = 0;
-    const uint8_t err = gw_run_plan(io, mover, &step);
-    if (err == 0) break;
-    if (err != GW_STOPPED) fail_i2c(err);
-    Serial.print(F("stopped at step "));
-    Serial.print(step);
-    Serial.print('/');
-    Serial.println(gw_plan_len());
-    wait_for_start(false);  // only an explicit start walks again, from step 1
-  }
-  Serial.println(F("done"));
-  halt();  // never replays the plan
+  session_begun = true;
+  gw_session_begin(io, mover, power_on);
 }
 
 void loop() {
-  halt();
+  feed();
+  gw_session_loop();
 }

@@ -114,8 +114,8 @@ uint8_t GwMover::move(GwPlatform &p, const float target[GW_NJ], uint16_t T) {
     }
     gw_pose_counts(deg, counts);
     const uint32_t due = t0 + ((uint32_t)k * T + n / 2) / n;
-    uint8_t err = p.wait_until(due);
-    if (err == 0) err = p.write_pose(counts);
+    p.wait_until(due);
+    const uint8_t err = p.write_pose(counts);
     if (err) {
       // Stopped (or the bus failed) before tick k was written: the pose held is tick k - 1's.
       const float f = (float)(k - 1) / (float)n;

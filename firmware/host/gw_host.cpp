@@ -7,35 +7,28 @@
 //   gw_host plan [MILLIS_START [STOP_AT]]  the whole plan as the UNO runs it, on a fake millis() clock that
 //                                starts at MILLIS_START (default 0; try 4294967000 for the wrap-around): "t c0..c11"
 //                                per pose (t = plan ms), "# step i/n <primitive> x<count>" per step; a stop asked
-//                                for at plan time STOP_AT ms ends it with "# stopped at step i/n"
-//   gw_host console              stdin: raw bytes for the console's line reader; stdout: one line per
-//                                command run ("ran NAME [ARG]") or refused ("unknown LINE")
+//                                for at plan time STOP_AT ms ends it with "# stopped"
 //   gw_host ramp D0..D11 T       the rate-limited move from servo degrees D to neutral asked to take T ms
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "gw_console.h"
 #include "gw_motion.h"
 #include "gw_robot.h"
 #include "gw_runner.h"
+#include "gw_session.h"  // GW_RUN_STOPPED
 
 class HostIo : public GwRunnerIo {
  public:
   explicit HostIo(uint32_t millis_start, uint32_t stop_at = 0xFFFFFFFFUL)
       : now_(millis_start), start_(millis_start), stop_at_(stop_at) {}
-  uint8_t wait_until(uint32_t t_rel) {
-    // millis() advances one ms at a time, wrapping like the AVR's 32-bit counter; the stop is seen while
-    // waiting, as the UNO reads its console
-    while (!gw_reached(now_, start_, t_rel)) {
-      if (gw_elapsed(now_, start_) >= stop_at_) return GW_STOPPED;
-      now_++;
-    }
-    if (gw_elapsed(now_, start_) >= stop_at_) return GW_STOPPED;
-    return 0;
+  void wait_until(uint32_t t_rel) {
+    // millis() advances one ms at a time, wrapping like the AVR's 32-bit counter
+    while (!gw_reached(now_, start_, t_rel)) now_++;
   }
   uint8_t write_pose(const uint16_t counts[GW_NJ]) {
+    if (gw_elapsed(now_, start_) >= stop_at_) return GW_RUN_STOPPED;  // as the UNO: the tick is not written
     printf("%lu", (unsigned long)gw_elapsed(now_, start_));
     for (int j = 0; j < GW_NJ; j++) printf(" %u", counts[j]);
     printf("\n");
@@ -89,7 +82,6 @@ static int cmd_gait(int code, int count) {
   GwMover mv;
   float neutral[GW_NJ];
   uint16_t c[GW_NJ];
-  static_assert(GW_STOPPED != 0, "");
   gw_neutral_deg(neutral);
   gw_pose_counts(neutral, c);
   mv.reset(neutral, 0);
@@ -98,43 +90,21 @@ static int cmd_gait(int code, int count) {
   return 0;
 }
 
-static void host_cmd(const char *arg, void *ctx) { printf("ran %s [%s]\n", (const char *)ctx, arg); }
-static void host_stop(const char *arg, void *) { host_cmd(arg, (void *)"stop"); }
-static void host_start(const char *arg, void *) { host_cmd(arg, (void *)"start"); }
-static void host_f(const char *arg, void *) { host_cmd(arg, (void *)"f"); }
-
-static int cmd_console() {
-  static const GwCommand table[] = {{"stop", host_stop}, {"s", host_stop}, {"start", host_start}, {"f", host_f}};
-  GwLineReader reader;
-  int c;
-  while ((c = getchar()) != EOF) {
-    if (!reader.feed((uint8_t)c)) continue;
-    if (gw_console_dispatch(table, 4, reader.line(), 0) == GW_CONSOLE_UNKNOWN) printf("unknown %s\n", reader.line());
-  }
-  printf("dropped %u\n", reader.dropped());
-  return 0;
-}
-
 int main(int argc, char **argv) {
   if (argc < 2) {
-    fprintf(stderr, "usage: gw_host info | ik | gait CODE [COUNT] | plan [MILLIS_START [STOP_AT]] | ramp D0..D11 T\n");
+    fprintf(stderr, "usage: gw_host info | ik | gait CODE [COUNT] | plan [MILLIS_START]\n");
     return 2;
   }
   if (!strcmp(argv[1], "info")) return cmd_info();
   if (!strcmp(argv[1], "ik")) return cmd_ik();
-  if (!strcmp(argv[1], "console")) return cmd_console();
   if (!strcmp(argv[1], "gait") && argc >= 3) return cmd_gait(atoi(argv[2]), argc >= 4 ? atoi(argv[3]) : 1);
   if (!strcmp(argv[1], "plan")) {
     HostIo io(argc >= 3 ? (uint32_t)strtoul(argv[2], 0, 0) : 0,
               argc >= 4 ? (uint32_t)strtoul(argv[3], 0, 0) : 0xFFFFFFFFUL);
     GwMover mv;
-    float neutral[GW_NJ];
-    gw_neutral_deg(neutral);
-    mv.reset(neutral, 0);
-    uint16_t step = 0;
-    const uint8_t err = gw_run_plan(io, mv, &step);
-    if (err == GW_STOPPED) {
-      printf("# stopped at step %u/%u\n", step, gw_plan_len());
+    const uint8_t err = gw_run_plan(io, mv);
+    if (err == GW_RUN_STOPPED) {
+      printf("# stopped\n");
       return 0;
     }
     printf("# %s\n", err ? "error" : "done");

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import time
@@ -88,26 +89,34 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
              "robot.toml"]
 
 
+def _start_painter(args):
+    """The report's helper process, started as soon as the input is known to be good, so that it imports
+    matplotlib on the other core while this one learns (gridwalk.report.painter); None with --no-report or
+    without matplotlib."""
+    if args.no_report or os.environ.get("GRIDWALK_NO_REPORT", "") not in ("", "0"):
+        return None
+    from gridwalk.report import available
+    from gridwalk.report.build import NOT_AVAILABLE
+    from gridwalk.report.painter import Painter
+
+    if not available():
+        print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+        return None
+    return Painter.start()
+
+
 def cmd_run(args) -> int:
     from gridwalk.config import resolve
     from gridwalk.grid import read_map
-    from gridwalk.runs import check_out_dir
+    from gridwalk.runs import check_out_dir, safe_name
 
     t0 = time.perf_counter()
     cfg = resolve(args.config, _overrides(args))
-    out = cfg.out or str(Path("runs") / Path(cfg.map).stem)
-    check_out_dir(out)
-    rows = read_map(cfg.map)  # a malformed map fails here, before a report helper is started
-    painter = None
-    if not args.no_report:
-        from gridwalk.report import available
-        from gridwalk.report.build import NOT_AVAILABLE
-        from gridwalk.report.painter import Painter
-
-        if available():
-            painter = Painter.start()  # imports matplotlib on the other core while this one learns
-        else:
-            print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
+    out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
+    inputs = (cfg.map, cfg.profile, args.config)
+    check_out_dir(out, force=args.force, inputs=inputs, kind="run")
+    rows = read_map(cfg.map)  # bad input fails here, before the report's helper is started
+    painter = _start_painter(args)
     try:
         from gridwalk import pipeline
 
@@ -117,7 +126,7 @@ def cmd_run(args) -> int:
         else:
             with console.status("learning ..."):
                 res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
-        plan = pipeline.write(res, out)
+        plan = pipeline.write(res, out, force=args.force, inputs=inputs)
         files = list(RUN_FILES)
         if painter is not None:
             drawn = painter.draw(out)
@@ -130,74 +139,70 @@ def cmd_run(args) -> int:
     return 0
 
 
-SUMMARY_COLUMNS = ("map", "rows", "cols", "status", "route length", "shortest length", "episodes used",
-                   "seconds", "error")
-
-
 def cmd_batch(args) -> int:
-    import csv
-    import dataclasses
-    import io
-
-    from gridwalk import pipeline
-    from gridwalk.config import resolve, validate
-    from gridwalk.grid import read_map
-    from gridwalk.runs import check_out_dir
+    from gridwalk import batch
+    from gridwalk.config import resolve
+    from gridwalk.files import read_toml
+    from gridwalk.runs import atomic_dir, check_out_dir
 
     if not args.maps:
         raise UserError("batch: give at least one map")
-    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out})
+    base = resolve(args.config, {**_overrides(args), "map": args.maps[0], "out": args.out}, tables=("sweep",))
+    table = read_toml(args.config, f"config {args.config}").get("sweep") if args.config else None
+    sweeps = batch.parse_sweeps(args.sweep, table)
+    jobs = batch.default_jobs() if args.jobs is None else _positive("--jobs", args.jobs)
     out = Path(base.out or "runs/batch")
-    check_out_dir(str(out))
-    rows, used, failed = [], set(), 0
+    inputs = (*args.maps, base.profile, args.config)
+    check_out_dir(str(out), force=args.force, inputs=inputs, kind="batch")
+    tasks = batch.plan_tasks(args.maps, base, sweeps)
     console = _console(args.quiet)
-    progress = None
+    progress = show = None
     if console is not None:
         from rich.progress import Progress
 
         progress = Progress(console=console, transient=True)
-        progress.start()
-        task = progress.add_task("maps", total=len(args.maps))
-    for m in args.maps:
-        stem = Path(m).stem or "map"
-        name, k = stem, 2
-        while name in used:
-            name, k = f"{stem}-{k}", k + 1
-        used.add(name)
-        t0 = time.perf_counter()
-        try:
-            res = pipeline.compute(validate(dataclasses.replace(base, map=m, out=None)))
-            plan = pipeline.write(res, str(out / name))
-            if args.report:
-                from gridwalk.report import write as write_report
+        bar = progress.add_task("maps", total=len(tasks))
 
-                write_report(out / name)
-            rows.append([m, plan["rows"], plan["cols"], "ok", plan["route_length"], plan["shortest_length"],
-                         plan["episodes_used"], f"{time.perf_counter() - t0:.3f}", ""])
-        except UserError as e:
-            failed += 1
-            try:  # the size of a map that parses but cannot be solved
-                grid_rows = read_map(m)
-                n_rows, n_cols = len(grid_rows), len(grid_rows[0])
-            except UserError:
-                n_rows = n_cols = ""
-            rows.append([m, n_rows, n_cols, "error", "", "", "", f"{time.perf_counter() - t0:.3f}", str(e)])
+        def show(o) -> None:
+            progress.update(bar, advance=1, description=f"{o.row['status']:5s} {o.row['run folder']}")
+    after = None
+    if args.report:
+        from gridwalk.report import write as write_report
+
+        def after(run_dir) -> None:  # in the driver, once the run folder is written
+            write_report(run_dir)
+    try:
         if progress is not None:
-            progress.update(task, advance=1, description=f"{rows[-1][3]:5s} {Path(m).name}")
-    if progress is not None:
-        progress.stop()
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows([SUMMARY_COLUMNS, *rows])
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".summary.csv.tmp"
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, out / "summary.csv")
+            progress.start()
+        # The batch folder is one atomic folder: its run folders and summary.csv appear together.
+        with atomic_dir(out, kind="batch", force=args.force, inputs=inputs) as tmp:
+            rows = batch.run_batch(tasks, tmp, jobs=jobs, backend=args.backend, address=args.address,
+                                   progress=show, after_write=after)
+    finally:
+        if progress is not None:
+            progress.stop()
+    failed = sum(r["status"] != "ok" for r in rows)
+    what = "runs" if sweeps else "maps"
     if not args.quiet:
-        _say(f"{len(rows) - failed} of {len(rows)} maps solved; summary in {out / 'summary.csv'}")
+        _say(f"{len(rows) - failed} of {len(rows)} {what} solved; summary in {out / 'summary.csv'}")
     if failed:
-        print(f"error: {failed} of {len(rows)} maps failed (see {out / 'summary.csv'})", file=sys.stderr)
+        print(f"error: {failed} of {len(rows)} {what} failed (see {out / 'summary.csv'})", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
+
+
+FORCE_HELP = ("replace --out even if it holds files gridwalk did not write (never /, the home or current "
+              "folder, a folder with a .git or with the input files)")
+
+
+def _positive(flag: str, v: str) -> int:
+    try:
+        n = int(v)
+    except ValueError:
+        raise UserError(f"{flag}: {v!r} is not a whole number") from None
+    if not 1 <= n <= 4096:
+        raise UserError(f"{flag}: {n} is out of range (want 1..4096)")
+    return n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -208,14 +213,27 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="learn a map and write a run folder (plan.json, dataArray.h, report/ ...)")
     run.add_argument("config", nargs="?", default=None, help="a run config TOML (flags override it)")
     _add_run_flags(run)
-    run.add_argument("--no-report", action="store_true", help="do not draw RUN_DIR/report/ (figures, report.html)")
+    run.add_argument("--force", action="store_true", help=FORCE_HELP)
+    run.add_argument("--no-report", action="store_true",
+                     help="do not draw RUN_DIR/report/ (figures, report.html); GRIDWALK_NO_REPORT=1 makes it the default")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many maps; OUT/<map>/ per map and OUT/summary.csv")
     batch.add_argument("maps", nargs="*", help="map files")
-    batch.add_argument("--config", default=None, help="a run config TOML applied to every map")
+    batch.add_argument("--config", default=None, help="a run config TOML applied to every map "
+                       "(its [sweep] table sweeps like --sweep)")
+    batch.add_argument("--sweep", action="append", metavar="KEY=VALUES",
+                       help="run every map with each value: seed=0..9, episodes=500,2000 (repeat for a cross "
+                            "product; summary.csv gets a column per key)")
+    batch.add_argument("--jobs", default=None, metavar="N", help="parallel workers (default: the machine's cores)")
+    batch.add_argument("--backend", default="process", choices=("process", "ray"),
+                       help="process: a pool on this machine; ray: tasks on Ray, needs gridwalk[ray] (default process)")
+    batch.add_argument("--address", default=None, metavar="ADDR",
+                       help="with --backend ray: the cluster to join (e.g. auto, or ray://HEAD:10001); "
+                            "default: RAY_ADDRESS, else a local Ray with --jobs CPUs")
     _add_run_flags(batch, skip=("--map",))
+    batch.add_argument("--force", action="store_true", help=FORCE_HELP)
     batch.add_argument("--report", action="store_true", help="also draw OUT/<map>/report/ for every solved map")
     batch.add_argument("--quiet", action="store_true", help="print nothing but errors")
     batch.set_defaults(func=cmd_batch)
@@ -229,7 +247,28 @@ def build_parser() -> argparse.ArgumentParser:
     firmware.register(sub)
     calibrate_cli.register(sub)
     report_cli.register(sub)
+    from gridwalk.link import cli as link_cli
+
+    link_cli.register(sub)
     return p
+
+
+def _os_error(e: OSError) -> str:
+    """The environment refused (full disk, permissions, read-only file system ...): one line, no traceback."""
+    where = f" ({e.filename})" if e.filename else ""
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left on the device{where}; nothing was written"
+    return f"{e.strerror or e}{where}"
+
+
+def _quiet_stdout() -> None:
+    """After a failed write to stdout, the interpreter's final flush would fail again: point it at /dev/null."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def _print_notes(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
@@ -240,7 +279,11 @@ def _print_notes(message, category, filename, lineno, file=None, line=None, _def
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    from gridwalk.runs import install_signal_handlers
+
+    if argv is None:
+        argv = sys.argv[1:]
+        install_signal_handlers()  # SIGTERM and SIGHUP clean up like Ctrl-C (only for the real command)
     with warnings.catch_warnings():
         warnings.simplefilter("default", Note)  # each note once
         warnings.showwarning = _print_notes
@@ -248,20 +291,35 @@ def main(argv=None) -> int:
 
 
 def _main(argv) -> int:
+    from gridwalk.runs import Terminated
+
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
-        return int(args.func(args) or 0)
+            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return code
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line
         print(f"error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
+        print("error: interrupted; nothing half-written was left", file=sys.stderr)
         return 130
+    except Terminated as t:
+        import signal
+
+        print(f"error: stopped by {signal.Signals(t.signum).name}; nothing half-written was left", file=sys.stderr)
+        return 128 + t.signum
     except BrokenPipeError:
+        _quiet_stdout()
         return 1
+    except OSError as e:
+        if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG) and e.filename is None:
+            _quiet_stdout()  # most likely stdout itself (`> /dev/full`)
+        print(f"error: {' '.join(_os_error(e).split())}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as e:  # a bug of ours: still one line, the traceback on request
         if os.environ.get("GRIDWALK_DEBUG"):
             raise

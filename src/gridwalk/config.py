@@ -21,6 +21,7 @@ from gridwalk.learn.qlearning import EPISODE_KINDS, INITS, TIES, QLearningConfig
 from gridwalk.motion import CLOCKWISE, COUNTS, MODES
 
 AUTO = "auto"
+LEARNERS = ("compiled", "gymnasium")
 PROFILE = "profile"
 MAP_NAMES = ", ".join(BUILTIN_MAPS)
 
@@ -45,7 +46,8 @@ class Int:
         if isinstance(v, bool) or not isinstance(v, int):
             raise UserError(f"{name}: {v!r} is not a whole number")
         if v < self.lo or (self.hi is not None and v > self.hi):
-            raise UserError(f"{name}: {v} is out of range (want {self.lo}..{'' if self.hi is None else self.hi})")
+            shown = str(v) if len(str(v)) <= 40 else f"a {len(str(abs(v)))}-digit number"
+            raise UserError(f"{name}: {shown} is out of range (want {self.lo}..{'' if self.hi is None else self.hi})")
         return v
 
 
@@ -63,7 +65,7 @@ class Float:
             raise UserError(f"{name}: {v!r} is not a number")
         try:
             x = float(v)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an integer of hundreds of digits
             raise UserError(f"{name}: {v!r} is not a number") from None
         if not (x == x) or x < self.lo or x > self.hi or (self.lo_open and x == self.lo):
             raise UserError(f"{name}: {v!r} is out of range (want {'(' if self.lo_open else '['}{self.lo}, {self.hi}])")
@@ -151,6 +153,13 @@ class RunConfig:
     time_limit: int | str = setting(AUTO, f"steps of one try inside a block, or auto: at least {_Q.time_limit} "
                                     "(Gymnasium's) and 4 x the shortest route", _STEPS)
     slippery: bool = setting(False, "slippery moves as Gymnasium's is_slippery: true/false", Bool())
+    restart_where_fell: bool = setting(_Q.restart_where_fell, "in a block, a try after a fall into a hole starts "
+                                       "from the cell the agent fell from, not from S (auto's directed learner "
+                                       "does this)", Bool())
+    replay: bool = setting(_Q.replay, "replay each try once, last transition first (auto's directed learner "
+                           "does this)", Bool())
+    learner: str = setting("compiled", "training loop: compiled, or gymnasium (the same algorithm through "
+                           "Gymnasium's API, slow; needs gridwalk[gym])", Choice(LEARNERS))
     # motion
     motion: str = setting(MODES[0], f"motion plan mode: {' or '.join(MODES)}", Choice(MODES))
     heading: str = setting("Down", f"start heading: {', '.join(CLOCKWISE)}", Choice(CLOCKWISE))
@@ -177,14 +186,22 @@ def validate(cfg: RunConfig) -> RunConfig:
     """Check and normalise every field; raises UserError naming the field."""
     if cfg.map is None:
         raise UserError(f"no map given (use --map FILE, a built-in name {MAP_NAMES}, or `map =` in the config)")
-    return dataclasses.replace(cfg, **{f.name: f.metadata["check"](f.name, getattr(cfg, f.name)) for f in SETTINGS})
+    checked = dataclasses.replace(cfg, **{f.name: f.metadata["check"](f.name, getattr(cfg, f.name)) for f in SETTINGS})
+    if checked.eps_min > checked.eps_max:
+        raise UserError(f"eps_min: {checked.eps_min} is above eps_max {checked.eps_max} (want eps_min <= eps_max)")
+    return checked
 
 
-def load_toml(path: str) -> dict:
-    """A config file -> {field: value}, relative paths made relative to the file's folder."""
+def load_toml(path: str, tables: tuple[str, ...] = ()) -> dict:
+    """A config file -> {field: value}, relative paths made relative to the file's folder. `tables` are
+    sections the caller reads itself (batch: `sweep`); they are left out."""
     p = Path(path)
     data = read_toml(p, f"config {path}")
+    for t in tables:
+        data.pop(t, None)
     unknown = sorted(set(data) - set(FIELD_NAMES))
+    if unknown == ["sweep"]:
+        raise UserError(f"config {path}: a [sweep] table is read by `gridwalk batch`, not by `gridwalk run`")
     if unknown:
         raise UserError(f"config {path}: unknown key {unknown[0]!r} (known: {', '.join(FIELD_NAMES)})")
     base = p.resolve().parent
@@ -198,9 +215,9 @@ def load_toml(path: str) -> dict:
     return data
 
 
-def resolve(config_file: str | None, overrides: dict) -> RunConfig:
+def resolve(config_file: str | None, overrides: dict, tables: tuple[str, ...] = ()) -> RunConfig:
     """Defaults <- config file <- flags (None in overrides = not given)."""
-    values = load_toml(config_file) if config_file else {}
+    values = load_toml(config_file, tables) if config_file else {}
     values.update({k: v for k, v in overrides.items() if v is not None})
     return validate(RunConfig(**values))
 

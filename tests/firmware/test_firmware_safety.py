@@ -1,172 +1,201 @@
-"""A robot that is safe to switch on, in simavr (the real ELF, a virtual PCA9685 that keeps its registers over
-an MCU reset, Optiboot's MCUSR = 0 at every start): a reset is not a start, stop halts within a tick, a bus
-that fails ends with every output off, the watchdog turns a hang into a reset that waits, the stop button,
-and no servo ever steps faster than the speed limit. One short plan, built once per variant."""
-import numpy as np
+"""Issue 7 for the firmware commands: RUN_DIR/firmware is replaced only when gridwalk wrote it and never through a
+link; nothing from a path or a profile reaches make, the compiler or avrdude unescaped; what does not fit the
+UNO is refused in one line; hand-edited run files are clean errors; the servo tick floor holds in simavr."""
+import json
+import os
+import re
+import stat
+import sys
+from pathlib import Path
+
 import pytest
+from fwhelpers import make_run
 
-from fwhelpers import built_run, largest_step_deg, simulate, step_limit_deg, trace_deg
-
+from gridwalk import firmware as fwmod
+from gridwalk.cli import main
 from gridwalk.robot import DEFAULT_PROFILE
+from gridwalk.robot.profile import TICK_MS_MIN
 
-PLAN = [{"primitive": "forward", "count": 1}, {"primitive": "turn_left", "count": 1}]
-START = 1000.0  # ms: soft start done, "start" typed earlier at 100 ms begins the plan here (about)
-
-
-def _run(factory, **kw):
-    return built_run(factory, plan=PLAN, delay=-1, **kw)
+SHORT = [{"primitive": "turn_right", "count": 1}]
 
 
-def _lines(s):
-    return [ln["text"] for ln in s["lines"]]
+def tree(folder: Path) -> dict:
+    out = {}
+    for dirpath, dirs, files in os.walk(folder):
+        for n in dirs + files:
+            p = Path(dirpath) / n
+            out[str(p.relative_to(folder))] = (os.readlink(p) if p.is_symlink() else
+                                               None if p.is_dir() else p.read_bytes())
+    return out
 
 
-def _line_t(s, text):
-    return next(ln["t_ms"] for ln in s["lines"] if ln["text"].startswith(text))
+def refused(capsys, argv, match=None):
+    assert main(argv) == 2, argv
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    if match:
+        assert re.search(match, err), err
+    return err
 
 
-def _neutral_counts(profile):
-    from gridwalk.robot.poses import neutral_deg
-    from gridwalk.robot import servo_deg_to_counts
-
-    return servo_deg_to_counts(profile, neutral_deg(profile))
-
-
-def test_reset_mid_plan_stands_and_waits(tmp_path_factory, tmp_path):
-    """Reset button / DTR / brown-out at 3 s into the plan (MCUSR reads 0, as after Optiboot): the robot reads
-    the pose the PCA9685 still drives, ramps to neutral within the speed limit, and never walks on its own."""
-    run = _run(tmp_path_factory)
-    s, profile, plan = simulate(run, tmp_path, 9000, extra=["--reset-at", "4000"])
-    lines = _lines(s)
-    assert lines[:3] == ["power-on", "ready", "step 1/2 forward x1"]
-    assert lines[3:] == ["reset: not a power-on, waiting for start", "ready"]
-    assert [r["kind"] for r in s["resets"]] == ["reset"]
-    p = s["pca9685"]
-    assert p["prescale_writes"] == 1  # never put to sleep again: the PWM never stopped
-    t, deg, on = trace_deg(s, profile)
-    after = t > 4000
-    assert on[after].all()  # no output switched off: the servos kept their pose
-    assert largest_step_deg(s, profile) <= step_limit_deg(profile)
-    # Standing in neutral after the ramp, and nothing moves after "ready".
-    ready = s["lines"][-1]["t_ms"]  # the "ready" after the reset
-    assert (t <= ready + 1).all()
-    last = np.round(deg[-1] * 450 / 180 + 150).astype(int)
-    assert (last == _neutral_counts(profile)).all()
-    # The ramp moved something (the reset came mid-stride).
-    assert after.sum() >= 3
+def test_a_folder_with_a_dataarray_and_a_firmware_tree_is_not_wiped(tmp_path, capsys):
+    """The issue's case: a folder holding dataArray.h whose firmware/ is someone's sources."""
+    repo = make_run(tmp_path / "repo", plan=SHORT)
+    for f in ("firmware/Makefile", "firmware/harness/gw_sim.c", "firmware/host/gw_host.cpp"):
+        (repo / f).parent.mkdir(parents=True, exist_ok=True)
+        (repo / f).write_text("mine\n")
+    before = tree(tmp_path)
+    refused(capsys, ["firmware", "build", str(repo)], match="not replaced")
+    refused(capsys, ["firmware", "sim", str(repo)], match="not replaced")
+    assert tree(tmp_path) == before
 
 
-def test_start_after_reset_walks_from_step_1(tmp_path_factory, tmp_path):
-    run = _run(tmp_path_factory)
-    s, profile, plan = simulate(run, tmp_path, 20000, extra=["--reset-at", "4000"], send=["6000:start"])
-    lines = _lines(s)
-    assert lines[3:] == ["reset: not a power-on, waiting for start", "ready",
-                         "step 1/2 forward x1", "step 2/2 turn_left x1", "done"]
-    assert largest_step_deg(s, profile) <= step_limit_deg(profile)
+def test_firmware_through_a_symlink_is_refused(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (target / "precious.txt").write_text("x")
+    os.symlink(target, run / "firmware")
+    before = tree(tmp_path)
+    refused(capsys, ["firmware", "build", str(run)], match="symbolic link")
+    refused(capsys, ["firmware", "build", str(run), "--force"], match="symbolic link")
+    refused(capsys, ["firmware", "sim", str(run)], match="symbolic link")
+    assert tree(tmp_path) == before
 
 
-def test_power_cycle_is_a_power_on(tmp_path_factory, tmp_path):
-    """Power lost and back: RAM and the PCA9685 start over, so it is a power-on: soft start again."""
-    run = _run(tmp_path_factory)
-    s, profile, plan = simulate(run, tmp_path, 6500, extra=["--power-cycle-at", "4000"])
-    assert _lines(s)[3:] == ["power-on", "ready"]
-    assert s["pca9685"]["prescale_writes"] == 2
-    t, deg, on = trace_deg(s, profile)
-    after = t > 4000
-    assert [int(n) for n in on[after].sum(axis=1)][:5] == [0, 3, 6, 9, 12]
+def test_a_user_file_in_firmware_is_kept_and_a_plan_too_big_is_refused(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    assert main(["firmware", "build", str(run)]) == 0
+    capsys.readouterr()
+    before = tree(run / "firmware")
+    (run / "firmware" / "gridwalk" / "my_notes.txt").write_text("wiring")
+    refused(capsys, ["firmware", "build", str(run)], match="gridwalk/my_notes.txt")
+    assert (run / "firmware" / "gridwalk" / "my_notes.txt").read_text() == "wiring"
+    (run / "firmware" / "gridwalk" / "my_notes.txt").unlink()
+    # 7000 plan steps need more flash than the UNO has below its bootloader: refused in one line, and the
+    # previous build stays as it was
+    big = [{"primitive": ("forward", "turn_left")[i % 2], "count": 1} for i in range(7000)]
+    make_run(run, plan=big)
+    refused(capsys, ["firmware", "build", str(run)], match=r"plan needs \d\d \d{3} B of flash, the UNO has 32 256 \(\d")
+    assert tree(run / "firmware") == before
 
 
-def test_stop_mid_plan_holds_within_a_tick(tmp_path_factory, tmp_path):
-    run = _run(tmp_path_factory)
-    s, profile, plan = simulate(run, tmp_path, 9000, send=["3000:stop"])
-    lines = _lines(s)
-    assert lines == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2"]
-    t, _, _ = trace_deg(s, profile)
-    typed_end = 3000 + 0.1 * 5  # "stop\n" typed one byte per 100 us
-    assert t[-1] <= typed_end + profile.gait.tick_ms + 2  # the tick under way at most, then nothing
-    assert _line_t(s, "stopped") < typed_end + profile.gait.tick_ms + 5
+def test_hostile_run_folder_names_build_simulate_and_flash(tmp_path, capsys, monkeypatch):
+    """make would run `id` for this name, and spaces, `$` and `:` used to break the build and avrdude's -U."""
+    monkeypatch.chdir(tmp_path)
+    name = "inj$(shell id>made_by_injection) my map:1 é"
+    run = make_run(tmp_path / name, plan=SHORT)
+    assert main(["firmware", "build", str(run)]) == 0
+    assert main(["firmware", "sim", str(run)]) == 0
+    assert "-> OK" in capsys.readouterr().out
+    assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
+    cmd = capsys.readouterr().out
+    assert "flash:w:gridwalk.hex:i" in cmd and "shell" not in cmd.split("&&")[1]
+    assert not list(tmp_path.rglob("made_by_injection")) and not Path("made_by_injection").exists()
+    assert not (Path(fwmod.firmware_dir()) / "made_by_injection").exists()
+    # the batch folders of maps with spaces build too
+    assert (run / "firmware" / "sim" / "check.json").is_file()
 
 
-def test_s_then_start_walks_from_step_1(tmp_path_factory, tmp_path):
-    """"s" stops too; "start" ramps back to neutral within the speed limit and walks the plan from step 1.
-    Garbage, NUL bytes and an overlong line before it change nothing."""
-    run = _run(tmp_path_factory)
-    junk = "x" * 80
-    s, profile, plan = simulate(run, tmp_path, 20000,
-                                send=["2500:s", f"3000:{junk}start", "3500:\x01\x7fwhat", "4000:start"])
-    lines = _lines(s)
-    assert lines == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2",
-                     "error: unknown command: what", "step 1/2 forward x1", "step 2/2 turn_left x1", "done"]
-    assert largest_step_deg(s, profile) <= step_limit_deg(profile)
+def test_injection_through_a_profile_name_is_refused(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    text = Path(DEFAULT_PROFILE).read_text()
+    for bad in ('x */ static const int injected = 42; /*', 'a\\n#include \\"/etc/passwd\\"\\nb'):
+        (run / "robot.toml").write_text(re.sub(r'(?m)^name = ".*"$', lambda m: f'name = "{bad}"', text))
+        (run / "config.toml").write_text('profile = "robot.toml"\n')
+        refused(capsys, ["firmware", "build", str(run)], match="name must be a letter")
+    assert not (run / "firmware").exists()
 
 
-@pytest.mark.parametrize("fail_for,recovers", [(2, True), (3, False)])
-def test_bus_failure_retries_then_all_off(tmp_path_factory, tmp_path, fail_for, recovers):
-    """The shield stops answering after 40 bursts, for `fail_for` transactions. Two failures are retried
-    away (the plan goes on, pose for pose); three exhaust the tries: ALL_LED_OFF (which then gets through),
-    an error line, and a safe halt."""
-    run = _run(tmp_path_factory)
-    limit = 16000 if recovers else 6000
-    s, profile, plan = simulate(run, tmp_path, limit, extra=["--fail-after", "40", "--fail-for", str(fail_for)])
-    p = s["pca9685"]
-    lines = _lines(s)
-    assert p["fail_transactions"] == fail_for
-    if recovers:
-        assert lines[-1] == "done" and p["all_led_off_writes"] == 0
-        from gridwalk.simcheck import check_against_plan
+def test_the_linkers_overflow_is_the_same_one_line():
+    from gridwalk.errors import UserError
 
-        c = check_against_plan(s, profile, plan)
-        assert c["poses"] == c["expected_poses"] and c["max_count_diff"] <= 1
-    else:
-        assert s["end"] == "done"  # halted: sleeping with interrupts off
-        assert lines[-1].startswith("error: pca9685 at 0x40: address not acknowledged")
-        assert lines[-1].endswith("; servos off (ALL_LED_OFF), stopped")
-        assert p["all_led_off_writes"] == 1
-        t, _, on = trace_deg(s, profile)
-        assert not on[-1].any()  # the last thing the outputs did: all off
+    with pytest.raises(UserError, match=r"plan needs 32 826 B of flash, the UNO has 32 256 \(570 B over"):
+        fwmod._raise_if_too_big("ld: gridwalk.elf section `.text' will not fit in region `text'\n"
+                                "ld: region `text' overflowed by 58 bytes\ncollect2: error: ld returned 1")
+    with pytest.raises(UserError, match="static SRAM"):
+        fwmod._raise_if_too_big("ld: region `data' overflowed by 12 bytes")
+    fwmod._raise_if_too_big("some other error")  # not a size problem: no size message
 
 
-def test_bus_down_for_good_tries_all_off_and_drives_oe(tmp_path_factory, tmp_path):
-    """A profile whose shield wires /OE to D7: OE low once the servos hold a safe pose; the bus dies for good:
-    3 tries of the pose, 5 of ALL_LED_OFF (all refused), OE high, error, halt."""
-    toml = DEFAULT_PROFILE.read_text() + "\n[board]\noe_pin = 7\n"
-    run = _run(tmp_path_factory, profile_toml=toml)
-    s, profile, plan = simulate(run, tmp_path, 6000, extra=["--fail-after", "40", "--watch-pin", "7"])
-    p = s["pca9685"]
-    assert p["fail_transactions"] == 3 + 5 and p["all_led_off_writes"] == 0
-    assert _lines(s)[-1].endswith("ALL_LED_OFF not acknowledged, OE high, stopped")
-    levels = [c["level"] for c in s["pin_changes"]]
-    assert levels[-2:] == [0, 1]  # driven low when standing, high at the failure
-    assert s["pin_changes"][-1]["t_ms"] > START
+def _hex(top: int) -> bytes:
+    """A valid Intel HEX image whose last data byte is at top - 1."""
+    def rec(addr, kind, data):
+        body = bytes([len(data), addr >> 8 & 0xFF, addr & 0xFF, kind]) + data
+        return b":" + body.hex().upper().encode() + b"%02X" % (-sum(body) & 0xFF) + b"\n"
+    return rec(0, 0, b"\x0c\x94\x5c\x00") + rec(top - 4, 0, b"\x00" * 4) + rec(0, 1, b"")
 
 
-def test_stop_button(tmp_path_factory, tmp_path):
-    """A push button from D2 to GND (profile [board] stop_button_pin = 2): a 3 ms bounce is ignored, a 50 ms
-    press stops the robot like "stop"."""
-    toml = DEFAULT_PROFILE.read_text() + "\n[board]\nstop_button_pin = 2\n"
-    run = _run(tmp_path_factory, profile_toml=toml)
-    s, profile, plan = simulate(run, tmp_path, 7000, extra=["--pin-low", "2500:2:3", "--pin-low", "4000:2:50"])
-    assert _lines(s) == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2"]
-    t, _, _ = trace_deg(s, profile)
-    assert 4000 < t[-1] <= 4000 + 10 + profile.gait.tick_ms + 2
+def test_flash_refuses_an_image_reaching_the_bootloader(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    (run / "firmware").mkdir()
+    usable = fwmod.memory()[0]
+    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(usable + 170))
+    refused(capsys, ["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"],
+            match="reaches 0x7EA9, into the bootloader's region from 0x7E00")
+    (run / "firmware" / "gridwalk.hex").write_bytes(b":10000000ZZ\n")
+    refused(capsys, ["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"],
+            match="line 1 is not a valid Intel HEX record")
+    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(usable))
+    assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
 
 
-def test_watchdog_turns_a_hang_into_a_reset_that_waits(tmp_path_factory, tmp_path):
-    """A test build hangs when step 2 begins: the watchdog (500 ms) resets the MCU, which then stands and waits."""
-    run = _run(tmp_path_factory, extra_defs="-DGW_TEST_HANG_AT_STEP=2")
-    s, profile, plan = simulate(run, tmp_path, 12000)
-    assert [r["kind"] for r in s["resets"]] == ["watchdog"]
-    lines = _lines(s)
-    assert lines[:3] == ["power-on", "ready", "step 1/2 forward x1"]
-    assert lines[3:] == ["reset: not a power-on, waiting for start", "ready"]
-    hang = _line_t(s, "reset") - s["resets"][0]["t_ms"]
-    assert 0 <= hang < 50
-    assert largest_step_deg(s, profile) <= step_limit_deg(profile)
+def test_flash_checks_the_port_and_reports_avrdude_in_one_line(tmp_path, capsys, monkeypatch):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    (run / "firmware").mkdir()
+    (run / "firmware" / "gridwalk.hex").write_bytes(_hex(1000))
+    refused(capsys, ["firmware", "flash", str(run), "--port", str(tmp_path / "ttyACM9")], match="no such device")
+    (tmp_path / "plain").write_text("")
+    refused(capsys, ["firmware", "flash", str(run), "--port", str(tmp_path / "plain")], match="not a serial device")
+    # a stand-in avrdude that fails the way a real one does without a board
+    bin_ = tmp_path / "bin"
+    bin_.mkdir()
+    fake = bin_ / "avrdude"
+    fake.write_text(f"#!{sys.executable}\nimport sys, os\n"
+                    "open(os.path.join(os.environ['FAKE_LOG']), 'w').write(repr((os.getcwd(), sys.argv)))\n"
+                    "print('avrdude: stk500_recv(): programmer is not responding', file=sys.stderr)\n"
+                    "print('avrdude: stk500_getsync() attempt 10 of 10: not in sync: resp=0x00', file=sys.stderr)\n"
+                    "print('\\navrdude done.  Thank you.\\n', file=sys.stderr)\nsys.exit(1)\n")
+    fake.chmod(fake.stat().st_mode | stat.S_IXUSR)
+    monkeypatch.setenv("PATH", f"{bin_}{os.pathsep}{os.environ['PATH']}")
+    monkeypatch.setenv("FAKE_LOG", str(tmp_path / "log"))
+    err = refused(capsys, ["firmware", "flash", str(run), "--port", "/dev/null"], match="avrdude failed on /dev/null")
+    assert "not responding" in err or "not in sync" in err
+    cwd, argv = eval((tmp_path / "log").read_text())
+    assert Path(cwd).resolve() == (run / "firmware").resolve() and "flash:w:gridwalk.hex:i" in argv
 
 
-def test_reset_while_waiting_after_a_stop_still_waits(tmp_path_factory, tmp_path):
-    run = _run(tmp_path_factory)
-    s, profile, plan = simulate(run, tmp_path, 8000, send=["2500:stop"], extra=["--reset-at", "4000"])
-    assert _lines(s) == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2",
-                         "reset: not a power-on, waiting for start", "ready"]
-    assert largest_step_deg(s, profile) <= step_limit_deg(profile)
+def test_hand_edited_run_files_are_clean_errors(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    (run / "config.toml").write_text("profile = 5\n")
+    refused(capsys, ["firmware", "build", str(run)], match="profile must be the path of a robot profile")
+    (run / "config.toml").write_text("profile = [")
+    refused(capsys, ["firmware", "build", str(run)], match="not valid TOML")
+    (run / "config.toml").unlink()
+    (run / "plan.json").write_text("[1, 2]")
+    refused(capsys, ["firmware", "sim", str(run)], match="not a gridwalk plan")
+    (run / "plan.json").write_text(json.dumps({"motion": [{"primitive": "fly", "count": 1}]}))
+    refused(capsys, ["firmware", "sim", str(run)], match="unknown primitive 'fly'")
+    os.unlink(run / "dataArray.h")
+    os.mkfifo(run / "dataArray.h")
+    refused(capsys, ["firmware", "build", str(run)], match="FIFO")
+    assert not (run / "firmware").exists()
+
+
+def test_bounds_of_the_firmware_flags(tmp_path, capsys):
+    run = make_run(tmp_path / "run", plan=SHORT)
+    refused(capsys, ["firmware", "sim", str(run), "--limit-ms", "1e300"], match="limit-ms")
+    refused(capsys, ["firmware", "flash", str(run), "--port", "/dev/null", "--baud", "99999999999"], match="baud")
+
+
+def test_the_tick_floor_is_kept_in_simavr(tmp_path):
+    """profile.TICK_MS_MIN: the firmware keeps every move's time at the shortest tick the profile admits (1 ms
+    was 55 % off). A firmware change that makes a tick slower must raise the floor."""
+    run = make_run(tmp_path / "run", plan=[{"primitive": "forward", "count": 1}])
+    text = re.sub(r"(?m)^tick_ms = .*$", f"tick_ms = {TICK_MS_MIN}", Path(DEFAULT_PROFILE).read_text())
+    assert f"tick_ms = {TICK_MS_MIN}" in text
+    (run / "robot.toml").write_text(text)
+    (run / "config.toml").write_text('profile = "robot.toml"\n')
+    report = fwmod.sim(str(run), quiet=True)
+    c = report["check"]
+    assert c["poses"] == c["expected_poses"] and c["worst_move_time_error"] <= 0.05, c

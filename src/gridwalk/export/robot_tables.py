@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from gridwalk.export.cgen import c_array as _arr
+from gridwalk.export.cescape import c_escape
 from gridwalk.export.cgen import c_file
 from gridwalk.export.cgen import c_float as _f
-from gridwalk.robot.gaits import GAIT_NAMES, all_gaits
+from gridwalk.robot.gaits import FEET_STEPS_PER_MM, GAIT_NAMES, all_gaits
 from gridwalk.robot.kinematics import REASONS, servo_deg_to_counts, solve
 from gridwalk.robot.poses import gait_poses
 from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, N_JOINTS, RobotProfile
@@ -52,7 +53,8 @@ Servo speed: no servo may turn faster than GW_SPEED_LIMIT_DEG_S over a move (the
   firmware's mover lengthens any move that would not, to whole ticks).
 Gaits (gait set GW_GAIT_SET): gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
   gw_gait_first[g] .. gw_gait_first[g] + gw_gait_moves[g] - 1 of gw_move_feet / gw_move_ms; one call lasts
-  gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[m][row][leg] (row 0 x, 1 y, 2 z; mm offsets) in
+  gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[m][row][leg] * GW_FEET_UNIT_MM (row 0 x, 1 y, 2 z;
+  mm offsets, stored as int16 steps of 1/64 mm, exact in float) in
   gw_move_ms[m] ms: n = max(1, (2 * ms + GW_TICK_MS) / (2 * GW_TICK_MS)) ticks (integer division), tick
   k = 1..n writes prev + (next - prev) * k / n at t0 + k * ms / n, where next are the servo degrees of the
   move's IK and prev the pose reached; after the move the pose reached is next. Every gait starts and ends
@@ -72,8 +74,8 @@ def header_text(profile: RobotProfile) -> str:
     ms = np.concatenate([table[n].ms for n in names])
     first = np.cumsum([0] + [len(table[n].ms) for n in names])[:-1]
     out = []
-    out.append(f'#define GW_PROFILE_NAME "{profile.name}"')
-    out.append(f'#define GW_GAIT_SET "{profile.gait_set}"')
+    out.append(f'#define GW_PROFILE_NAME {c_escape(profile.name, "string")}')
+    out.append(f'#define GW_GAIT_SET {c_escape(profile.gait_set, "string")}')
     out.append(f"#define GW_IK_EXACT {1 if profile.ik == 'exact' else 0}")
     out.append("#define GW_N_LEGS 4")
     out.append(f"#define GW_N_JOINTS {N_JOINTS}")
@@ -120,18 +122,23 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"static const uint32_t gw_gait_ms[GW_GAIT_COUNT] GW_PROGMEM = "
                f"{_arr([table[n].duration_ms for n in names], lambda v: f'{v}UL')};")
     out.append(f"static const uint16_t gw_move_ms[GW_MOVE_COUNT] GW_PROGMEM = {_arr(ms, str)};")
-    out.append("static const float gw_move_feet[GW_MOVE_COUNT][3][4] GW_PROGMEM = {")
+    steps = FEET_STEPS_PER_MM
+    out.append(f"#define GW_FEET_UNIT_MM {_f(1.0 / steps)} /* gw_move_feet holds steps of 1/{steps} mm */")
+    out.append("static const int16_t gw_move_feet[GW_MOVE_COUNT][3][4] GW_PROGMEM = {")
     m = 0
     for n in names:
         for label, f in zip(table[n].labels, table[n].feet):
-            rows = ", ".join(_arr(row, _f) for row in f)
+            k = np.rint(np.asarray(f) * steps)
+            if not (np.array_equal(k / steps, f) and np.abs(k).max() <= 32767):
+                raise ValueError(f"gait {n} move {m}: feet not in int16 steps of 1/{steps} mm")  # a bug of ours
+            rows = ", ".join(_arr(row, lambda v: str(int(v))) for row in k)
             out.append(f"    {{{rows}}}, /* {m}: {n} {label} */")
             m += 1
     out.append("};")
     out.append("")
     out.append("/* Gait names, indexed by gait code. */")
     for i, n in enumerate(names):
-        out.append(f'static const char gw_gait_name_{i}[] GW_PROGMEM = "{n}";')
+        out.append(f'static const char gw_gait_name_{i}[] GW_PROGMEM = {c_escape(n, "string")};')
     out.append('static const char gw_gait_name_unknown[] GW_PROGMEM = "?";')
     out.append("static const char *const gw_gait_names[GW_GAIT_COUNT] GW_PROGMEM = "
                + _arr(range(len(names)), lambda i: f"gw_gait_name_{i}") + ";")

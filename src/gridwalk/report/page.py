@@ -126,7 +126,7 @@ def _plan_table(run: RunFolder) -> str:
 def _config_table(run: RunFolder) -> str:
     if not run.config:
         return '<p class="note">No config.toml in this run folder.</p>'
-    rows = [(k, v) for k, v in run.config.items()]
+    rows = [(k, str(v).lower() if isinstance(v, bool) else v) for k, v in run.config.items()]  # as TOML says it
     return (f'<div class="scroll">{_table(("setting", "value"), rows)}</div>'
             f'<p class="note">The run folder\'s <code>config.toml</code>: <code>gridwalk run config.toml --out '
             f'DIR</code> reproduces this run.</p>')
@@ -171,6 +171,26 @@ def _firmware(run: RunFolder) -> str:
                      f"{f' ({float(speed):.1f}× real time)' if speed else ''}. Serial log:</p>"
                      f'<div class="tall scroll"><pre>{esc(lines)}</pre></div>')
     return "".join(parts)
+
+
+def _twin(run: RunFolder) -> str:
+    tw = run.twin
+    if not tw:
+        return ""
+    facts = [f"outcome of the nominal run: <b>{esc(str(tw.get('outcome', '?')).replace('_', ' '))}</b>"
+             + (f", {float(tw['end_error_cm']):.1f} cm from the goal cell's centre" if tw.get("end_error_cm") is not None
+                else "")]
+    faults = tw.get("faults") or {}
+    named = [k for k, v in faults.items() if v] if isinstance(faults, dict) else [str(f) for f in faults]
+    facts.append("structural faults: " + (esc(", ".join(n.replace("_", " ") for n in named)) if named else "none"))
+    trials = tw.get("trials") if isinstance(tw.get("trials"), dict) else None
+    if trials:
+        outcomes = ", ".join(f"{esc(k.replace('_', ' '))} {v}" for k, v in (trials.get("outcomes") or {}).items() if v)
+        facts.append(f"{esc(trials.get('n'))} randomised trials: {100 * float(trials.get('success_rate', 0)):.0f} % "
+                     f"reach the goal ({outcomes})")
+    if tw.get("simulated_seconds") is not None and tw.get("wall_seconds") is not None:
+        facts.append(f"{float(tw['simulated_seconds']):.0f} s simulated in {float(tw['wall_seconds']):.0f} s")
+    return "<h2>Twin</h2><ul>" + "".join(f"<li>{f}</li>" for f in facts) + "</ul>"
 
 
 def _next_steps(run: RunFolder) -> str:
@@ -221,6 +241,22 @@ def _cards(run: RunFolder) -> list[str]:
     return cards
 
 
+def _calibrated(plan: dict) -> str:
+    """What a calibrated profile's measured per-call figures say about this plan (`gridwalk calibrate fit`)."""
+    pc, end = plan.get("per_call"), plan.get("predicted_end_point_error")
+    if not isinstance(pc, dict):
+        return ('<p class="note">The robot profile is not calibrated: the plan uses its nominal calls. '
+                '<code>gridwalk calibrate plan</code> and <code>calibrate fit</code> measure them on your floor.</p>')
+    text = (f"<p>Calibrated profile: one forward call moves {float(pc['forward_mm']):.1f} mm, one turn "
+            f"{float(pc['left_deg']):.2f}° left or {float(pc['right_deg']):.2f}° right; counts "
+            f"{esc(plan.get('counts'))}, cells of {float(plan.get('cell_mm', 0)) / 10:g} cm.")
+    if isinstance(end, dict):
+        text += (f" Dead reckoning predicts the robot stops {float(end['cm']):.1f} cm from the goal cell's centre "
+                 f"(heading off by {float(end['heading_deg']):.1f}°; worst cell on the way "
+                 f"{float(end['worst_cell_cm']):.1f} cm).")
+    return text + "</p>"
+
+
 def _calibration(run: RunFolder) -> str:
     cal = run.plan.get("calibration") or {}
     items = "".join(f"<li>{esc(m)}</li>" for m in cal.get("measure", []))
@@ -248,7 +284,8 @@ def render(run: RunFolder, drawn, others) -> str:
         middle = f"<h2>Route</h2>\n{_route_table(run)}"
         plan_intro = (f"<p>{len(plan['motion'])} steps in {esc(plan.get('motion_mode', 'heading'))} mode; forward "
                       f"multiplier {esc(plan.get('forward_multiplier'))} calls per cell, turn calls per 90°: "
-                      f"{esc(turns.get('left'))} left, {esc(turns.get('right'))} right (from the robot profile).</p>")
+                      f"{esc(turns.get('left'))} left, {esc(turns.get('right'))} right (from the robot profile).</p>"
+                      + _calibrated(plan))
         learning = f"<h2>Learning</h2>\n{_learning(run)}"
     else:
         head = f'<p class="sub">A {esc(run.kind)} run: a plan without a map route.</p>'
@@ -277,6 +314,7 @@ def render(run: RunFolder, drawn, others) -> str:
 {_plan_table(run)}
 {learning}
 {f"<h2>Firmware</h2>{fw}" if fw else ""}
+{_twin(run)}
 <h2>Config</h2>
 {_config_table(run)}
 {_next_steps(run)}

@@ -46,6 +46,11 @@ _SHORT = ("LF", "LR", "RF", "RR")
 # the half-step moves (19.4 mm; even fifths give 8.7 mm: the body is too far forward when a front leg lifts).
 CREEP_BODY = (0.075, 0.3, 0.7, 0.925, 1.0)
 
+# Move tables hold feet offsets in steps of 1/64 mm: the firmware stores them as int16 (half the flash of
+# float, +-512 mm), and k / 64 is exact in float32, in double and in the 6 decimals of the golden files, so
+# Python, the header and the UNO hold the very same numbers.
+FEET_STEPS_PER_MM = 64
+
 
 @dataclass(frozen=True)
 class Gait:
@@ -94,9 +99,9 @@ class _Builder:
         return np.vstack([local - self.corner, self.lift[None, :]])
 
     def _emit(self, ms: int, label: str) -> None:
-        # Tables are kept to 1 um: the last move is exactly the neutral stance, and the header and golden
+        # Tables are kept to 1/64 mm: the last move is exactly the neutral stance, and the header and golden
         # files carry the very numbers Python plays.
-        self.feet.append(np.round(self._offsets(), 6) + 0.0)
+        self.feet.append(np.round(self._offsets() * FEET_STEPS_PER_MM) / FEET_STEPS_PER_MM + 0.0)
         self.ms.append(int(ms))
         self.labels.append(label)
 

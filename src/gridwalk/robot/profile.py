@@ -44,6 +44,11 @@ JOINT_NAMES = ("alpha", "beta", "gamma")
 # Leg layout: front legs 0 and 2, left legs 0 and 1 (docs/interfaces.md).
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
+# A profile's name: a letter, then letters, digits, `_`, `-` or `.`, at most 64 in all (it goes into C).
+NAME_RULE = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
+# The shortest servo tick the UNO firmware keeps: simavr measured 55 % move-time error at 1 ms and 0.67 % (the
+# same as at 20 ms) from 2 ms up (bench/bench_tick.py, docs/benchmarks.md).
+TICK_MS_MIN = 2
 
 # The robot profiles ship in the package (in a checkout, robots/ holds symlinks to them).
 DEFAULT_PROFILE: Path = Path(str(resources.files("gridwalk.robot") / "profiles" / "paper_quadruped.toml"))
@@ -270,6 +275,9 @@ class _Reader:
                 raise self.fail(key, "is missing")
             return default
         v = self.t[key]
+        big = _huge_int(v)
+        if big is not None:
+            raise self.fail(key, f"is too large ({big} digits)")
         if isinstance(v, dict):
             v = self._unwrap(key, v)
         return v
@@ -359,6 +367,15 @@ class _Reader:
         extra = sorted(set(self.t) - self.used)
         if extra:
             raise self.fail(extra[0], "is not a known field (misspelt?)")
+
+
+def _huge_int(v) -> int | None:
+    """The digits of an integer in v (a value, list or value table) beyond 64 bits, else None: such a number
+    cannot be a robot figure, and float() of it would overflow."""
+    if isinstance(v, int) and not isinstance(v, bool):
+        return len(str(abs(v))) if abs(v) >= 2 ** 63 else None
+    items = v.values() if isinstance(v, dict) else v if isinstance(v, list) else ()
+    return next((d for d in map(_huge_int, items) if d is not None), None)
 
 
 def _range(r: _Reader, key: str, v, lo, hi, lo_open: bool) -> None:
@@ -464,6 +481,8 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     top = _Reader(where, doc, "", facts)
     top.used.add("schema")
     name = top.string("name")
+    if not NAME_RULE.fullmatch(name):
+        raise top.fail("name", f"must be a letter then letters, digits, '_', '-' or '.', at most 64, got {name[:80]!r}")
     description = top.string("description", default="")
     ik = top.choice("ik", IK_KINDS)
 
@@ -585,7 +604,7 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         turn_angle_deg=get("turn_angle_deg", num, lo=0, hi=90, lo_open=True),
         body_move_ms=get("body_move_ms", integer, lo=1, hi=60000),
         foot_sub_move_ms=get("foot_sub_move_ms", integer, lo=1, hi=60000),
-        tick_ms=get("tick_ms", integer, lo=1, hi=1000),
+        tick_ms=get("tick_ms", integer, lo=TICK_MS_MIN, hi=1000),
         name=name,
         ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
         turn_lean_mm=turn_lean,
