@@ -18,7 +18,7 @@ from gridwalk import firmware as fwmod  # noqa: E402
 from gridwalk.robot import DEFAULT_PROFILE, load_profile  # noqa: E402
 
 
-FAST = {"body_move_ms": 40, "foot_sub_move_ms": 20}
+FAST = {"body_move_ms": 40, "foot_sub_move_ms": 20, "touchdown_hold_ms": 0}
 
 
 def fast_profile_toml(path: Path) -> Path:
@@ -26,8 +26,12 @@ def fast_profile_toml(path: Path) -> Path:
     care how long a call takes, the test budget does."""
     text = Path(DEFAULT_PROFILE).read_text()
     for key, v in FAST.items():
-        text, n = re.subn(rf"^({key}\s*=\s*(?:\{{\s*value\s*=\s*)?)\d+", rf"\g<1>{v}", text, flags=re.M)
+        # the first is the default gait set's ([gait]); the `paper` set below may repeat a key
+        text, n = re.subn(rf"^({key}\s*=\s*(?:\{{\s*value\s*=\s*)?)\d+", rf"\g<1>{v}", text, count=1, flags=re.M)
         assert n == 1, f"{key} not found in the profile"
+    # and a servo no MG90S could be, so the moves are not lengthened to the real speed limit
+    text, n = re.subn(r"^max_speed_deg_s\s*=.*$", "max_speed_deg_s = 10000.0", text, flags=re.M)
+    assert n == 1, "max_speed_deg_s not found in the profile"
     text = re.sub(r'^name\s*=.*$', 'name = "fast_test_quadruped"', text, count=1, flags=re.M)
     path.write_text(text)
     return path

@@ -49,7 +49,7 @@ def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys, paper_head
         assert "uploaded" in out and "first step" in out
         assert main(["robot", "status", "--port", vr.port]) == 0
         st = capsys.readouterr().out
-        assert "plan: eeprom" in st and "state: done" in st and "83/83 calls done" in st
+        assert "plan: eeprom" in st and "state: done" in st and "95/95 calls done" in st
     finally:
         s = vr.stop()
     # every pose after the power-up neutral is the compiled-in plan's (plan_poses), in order
@@ -58,7 +58,7 @@ def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys, paper_head
     from gridwalk.simcheck import check_against_plan
 
     c = check_against_plan(s, fast["profile"], [MotionStep(st["primitive"], st["count"], 0, "") for st in plan])
-    assert c["poses"] == c["expected_poses"] and c["max_count_diff"] == 0
+    assert c["poses"] == c["expected_poses"] and c["max_count_diff"] <= 1
     assert c["worst_move_time_error"] <= 0.1  # 20 ms moves against the 1-2 ms steps of millis()
     assert calls_in_trace(Path(s["trace"]), fast["profile"]) == expected_calls(plan)
 
@@ -101,7 +101,8 @@ def test_eeprom_plan_survives_reset_and_resume_runs_each_call_once(fast, tmp_pat
     out.mkdir()
     (out / "eeprom.bin").write_bytes(proto.eeprom_image(words, 0x77))  # the robot received it earlier
     p = fast["profile"]
-    t_reset = 100 + 1000 * (2 * gait_duration_s(p, "forward") + 0.5 * gait_duration_s(p, "turn_left"))
+    # after the 1 s soft start (four legs, 250 ms apart) the compiled-in start begins the plan
+    t_reset = 1000 + 100 + 1000 * (2 * gait_duration_s(p, "forward") + 0.5 * gait_duration_s(p, "turn_left"))
     s = fwmod.simulate(fast["elf"], out, 60000, send_start_ms=100,
                        extra=["--eeprom", str(out / "eeprom.bin"), "--reset-at", f"{t_reset:.0f}",
                               "--send", f"{t_reset + 300:.0f}:status", "--send", f"{t_reset + 400:.0f}:resume"],
@@ -109,8 +110,8 @@ def test_eeprom_plan_survives_reset_and_resume_runs_each_call_once(fast, tmp_pat
     lines = [ln["text"] for ln in s["lines"]]
     crc = f"{proto.plan_crc(words):X}"
     assert s["end"] == "done" and s["resets"] == 1
-    assert lines.count("ready") == 2
-    after = lines[lines.index("ready", 1):]
+    assert lines.count("ready") == 2 and lines[0] == "power-on"
+    after = lines[lines.index("reset: not a power-on, waiting for start") + 1:]
     assert after[1].startswith("unfinished (resume or start) at step 2/3 call 1, 2/5 calls done"), after
     assert after[2] == f"status: unfinished, plan eeprom crc {crc}, 3 steps, 2/5 calls done"
     assert after[3:] == ["step 2/3 turn_left x2", "step 3/3 reverse x1", "done"]
@@ -125,6 +126,8 @@ def test_line_mode_moves_the_robot(fast, tmp_path):
                               "--send", "1800:l 2", "--send", "3600:b 1", "--end-on-line", "done b 1"],
                        build_dir=fast["dir"] / "harness")
     lines = [ln["text"] for ln in s["lines"]]
+    assert lines[0] == "power-on"  # and the soft start: the commands typed meanwhile wait for the session
+    lines = lines[1:]
     assert lines[1].startswith("help: status | start | stop")
     assert lines[2] == f"error: f wants a call count 1..{proto.MAX_COUNT}"
     assert lines[3] == "error: unknown command 'jump' (help lists the commands)"

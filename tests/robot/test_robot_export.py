@@ -60,7 +60,7 @@ int main(void) {
     for (int m = 0; m < GW_MOVE_COUNT; m++) {
         printf("%u", (unsigned)GW_READ_U16(&gw_move_ms[m]));
         for (int r = 0; r < 3; r++)
-            for (int l = 0; l < 4; l++) printf(" %.9g", (double)GW_READ_F32(&gw_move_feet[m][r][l]));
+            for (int l = 0; l < 4; l++) printf(" %.9g", (double)(gw_move_feet[m][r][l] * GW_FEET_UNIT_MM));
         printf("\n");
     }
     return 0;
@@ -101,7 +101,7 @@ def test_header_compiles_and_holds_pythons_tables(exported, tmp_path):
     want_ms = np.concatenate([gait(P, n).ms for n in GAIT_NAMES])
     want_feet = np.concatenate([gait(P, n).feet for n in GAIT_NAMES]).reshape(-1, 12)
     assert np.array_equal(rows[:, 0], want_ms)
-    assert np.abs(rows[:, 1:] - want_feet).max() < 1e-5  # float32 of the 1 um table
+    assert np.array_equal(rows[:, 1:], want_feet)  # int16 steps of 1/64 mm: exact in float32 and in double
 
 
 @pytest.mark.skipif(shutil.which("avr-g++") is None, reason="no avr-g++")
@@ -109,7 +109,7 @@ def test_header_compiles_for_the_uno(exported, tmp_path):
     src = tmp_path / "uno.cpp"
     src.write_text('#include "gw_profile.h"\n'
                    "volatile float sink;\n"
-                   "int main(void) { sink = GW_READ_F32(&gw_move_feet[GW_MOVE_COUNT - 1][2][3]);"
+                   "int main(void) { sink = (int16_t)GW_READ_U16((const uint16_t *)&gw_move_feet[GW_MOVE_COUNT - 1][2][3]);"
                    " return (int)GW_READ_U8(gw_prim_name(0)); }\n")
     subprocess.run(["avr-g++", f"-mmcu={toolchain('MCU')}", "-Os", "-std=gnu++11", "-Wall", "-Wextra", "-Werror", "-I",
                     str(exported), "-c", str(src), "-o", str(tmp_path / "uno.o")],

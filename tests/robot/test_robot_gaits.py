@@ -107,13 +107,13 @@ def test_paper_sets_turn_stands_on_two_feet():
                                                    ("turn_left", 0.0, 14.0, 20.0), ("turn_right", 0.0, -14.0, -20.0),
                                                    ("stand", 0.0, 0.0, 0.0)])
 def test_nominal_motion(name, dx, yaw, paper_yaw):
-    assert nominal_motion(PAPER, gait(PAPER, name)).yaw_deg == pytest.approx(paper_yaw, abs=1e-5)
+    assert nominal_motion(PAPER, gait(PAPER, name)).yaw_deg == pytest.approx(paper_yaw, abs=5e-3)
     m = nominal_motion(P, gait(P, name))
-    # Move tables are rounded to 1 um, so a turn is exact to about that.
-    assert m.dx_mm == pytest.approx(dx, abs=1e-5)
-    assert m.dy_mm == pytest.approx(0.0, abs=1e-5)
-    assert m.yaw_deg == pytest.approx(yaw, abs=1e-5)
-    assert m.slip_mm < 1e-5
+    # Move tables are kept to 1/64 mm, so a turn is exact to about that.
+    assert m.dx_mm == pytest.approx(dx, abs=0.02)
+    assert m.dy_mm == pytest.approx(0.0, abs=0.02)
+    assert m.yaw_deg == pytest.approx(yaw, abs=5e-3)
+    assert m.slip_mm < 0.02
 
 
 def test_turn_feet_follow_the_papers_turn_position():
@@ -126,7 +126,7 @@ def test_turn_feet_follow_the_papers_turn_position():
     before_rotate = g.feet[-2][:2] + corner
     lf_minus_rr = before_rotate[:, 0] - before_rotate[:, 3]
     want = 2 * r * np.array([math.cos(phi0 + f), math.sin(phi0 + f)])
-    assert lf_minus_rr == pytest.approx(want, abs=1e-5)
+    assert lf_minus_rr == pytest.approx(want, abs=1.0 / 64)
 
 
 def test_support_margin_geometry():

@@ -27,8 +27,8 @@ def call_streams(profile) -> dict[str, np.ndarray]:
 
 def calls_in_trace(trace: Path, profile) -> list[str]:
     """Every whole gait call in a PWM trace, in order. Poses that are no whole call (a call cut by a stop or a
-    reset, a stand move back to neutral, the power-up neutral) are skipped; a call counts only if all its poses
-    appear in a row."""
+    reset, a stand move back to neutral, the power-up soft start) are skipped; a call counts only if all its
+    poses appear in a row (each within the 1 count that the UNO's float and Python's double may differ by)."""
     from gridwalk.simcheck import read_trace
 
     _, poses = read_trace(trace)
@@ -38,7 +38,7 @@ def calls_in_trace(trace: Path, profile) -> list[str]:
     out, i = [], 0
     while i < len(got):
         for name, s in streams.items():
-            if i + len(s) <= len(got) and np.array_equal(got[i:i + len(s)], s):
+            if i + len(s) <= len(got) and np.abs(got[i:i + len(s)] - s).max() <= 1:
                 out.append(name)
                 i += len(s)
                 break
