@@ -38,8 +38,9 @@ static_assert(GW_GAIT_STAND == GW_PRIM_COUNT, "gw_profile.h: the stand gait must
 static inline uint8_t gwr_gait_moves(uint8_t g) { return g < GW_GAIT_COUNT ? (uint8_t)GW_READ_U16(&gw_gait_moves[g]) : 0; }
 static inline uint16_t gwr_gait_move(uint8_t g, uint8_t m, float off[3][4]) {
   const uint16_t i = (uint16_t)(GW_READ_U16(&gw_gait_first[g]) + m);
+  const uint8_t row = GW_READ_U8(&gw_move_row[i]);
   for (uint8_t r = 0; r < 3; r++)
-    for (uint8_t l = 0; l < 4; l++) off[r][l] = (float)(int16_t)GW_READ_U16((const uint16_t *)&gw_move_feet[i][r][l]) * GW_FEET_UNIT_MM;
+    for (uint8_t l = 0; l < 4; l++) off[r][l] = (float)(int16_t)GW_READ_U16((const uint16_t *)&gw_move_feet[row][r][l]) * GW_FEET_UNIT_MM;
   return GW_READ_U16(&gw_move_ms[i]);
 }
 

@@ -60,7 +60,7 @@ int main(void) {
     for (int m = 0; m < GW_MOVE_COUNT; m++) {
         printf("%u", (unsigned)GW_READ_U16(&gw_move_ms[m]));
         for (int r = 0; r < 3; r++)
-            for (int l = 0; l < 4; l++) printf(" %.9g", (double)(gw_move_feet[m][r][l] * GW_FEET_UNIT_MM));
+            for (int l = 0; l < 4; l++) printf(" %.9g", (double)(gw_move_feet[gw_move_row[m]][r][l] * GW_FEET_UNIT_MM));
         printf("\n");
     }
     return 0;
@@ -109,7 +109,7 @@ def test_header_compiles_for_the_uno(exported, tmp_path):
     src = tmp_path / "uno.cpp"
     src.write_text('#include "gw_profile.h"\n'
                    "volatile float sink;\n"
-                   "int main(void) { sink = (int16_t)GW_READ_U16((const uint16_t *)&gw_move_feet[GW_MOVE_COUNT - 1][2][3]);"
+                   "int main(void) { sink = (int16_t)GW_READ_U16((const uint16_t *)&gw_move_feet[GW_FEET_ROWS - 1][2][3]);"
                    " return (int)GW_READ_U8(gw_prim_name(0)); }\n")
     subprocess.run(["avr-g++", f"-mmcu={toolchain('MCU')}", "-Os", "-std=gnu++11", "-Wall", "-Wextra", "-Werror", "-I",
                     str(exported), "-c", str(src), "-o", str(tmp_path / "uno.o")],

@@ -53,8 +53,9 @@ Servo speed: no servo may turn faster than GW_SPEED_LIMIT_DEG_S over a move (the
   firmware's mover lengthens any move that would not, to whole ticks).
 Gaits (gait set GW_GAIT_SET): gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
   gw_gait_first[g] .. gw_gait_first[g] + gw_gait_moves[g] - 1 of gw_move_feet / gw_move_ms; one call lasts
-  gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[m][row][leg] * GW_FEET_UNIT_MM (row 0 x, 1 y, 2 z;
-  mm offsets, stored as int16 steps of 1/64 mm, exact in float) in
+  gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[gw_move_row[m]][row][leg] * GW_FEET_UNIT_MM (row 0 x,
+  1 y, 2 z; mm offsets, stored as int16 steps of 1/64 mm, exact in float; a target repeated by several moves is
+  stored once) in
   gw_move_ms[m] ms: n = max(1, (2 * ms + GW_TICK_MS) / (2 * GW_TICK_MS)) ticks (integer division), tick
   k = 1..n writes prev + (next - prev) * k / n at t0 + k * ms / n, where next are the servo degrees of the
   move's IK and prev the pose reached; after the move the pose reached is next. Every gait starts and ends
@@ -124,16 +125,31 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"static const uint16_t gw_move_ms[GW_MOVE_COUNT] GW_PROGMEM = {_arr(ms, str)};")
     steps = FEET_STEPS_PER_MM
     out.append(f"#define GW_FEET_UNIT_MM {_f(1.0 / steps)} /* gw_move_feet holds steps of 1/{steps} mm */")
-    out.append("static const int16_t gw_move_feet[GW_MOVE_COUNT][3][4] GW_PROGMEM = {")
+    # Each distinct feet target is stored once (a touchdown hold repeats its lower's, every gait ends in
+    # neutral): gw_move_row[m] is the row of move m.
+    rows_of: dict[bytes, int] = {}
+    rows: list[tuple[np.ndarray, str]] = []
+    row_of_move = []
     m = 0
     for n in names:
         for label, f in zip(table[n].labels, table[n].feet):
             k = np.rint(np.asarray(f) * steps)
             if not (np.array_equal(k / steps, f) and np.abs(k).max() <= 32767):
                 raise ValueError(f"gait {n} move {m}: feet not in int16 steps of 1/{steps} mm")  # a bug of ours
-            rows = ", ".join(_arr(row, lambda v: str(int(v))) for row in k)
-            out.append(f"    {{{rows}}}, /* {m}: {n} {label} */")
+            key = k.astype(np.int16).tobytes()
+            if key not in rows_of:
+                rows_of[key] = len(rows)
+                rows.append((k, f"{m}: {n} {label}"))
+            row_of_move.append(rows_of[key])
             m += 1
+    if len(rows) > 255:
+        raise ValueError(f"{len(rows)} distinct feet targets: gw_move_row holds at most 255")
+    out.append(f"#define GW_FEET_ROWS {len(rows)}")
+    out.append(f"static const uint8_t gw_move_row[GW_MOVE_COUNT] GW_PROGMEM = {_arr(row_of_move, str)};")
+    out.append("static const int16_t gw_move_feet[GW_FEET_ROWS][3][4] GW_PROGMEM = {")
+    for k, what in rows:
+        text = ", ".join(_arr(row, lambda v: str(int(v))) for row in k)
+        out.append(f"    {{{text}}}, /* first of move {what} */")
     out.append("};")
     out.append("")
     out.append("/* Gait names, indexed by gait code. */")
