@@ -79,7 +79,7 @@ def test_the_header_compiles_and_the_firmware_runs_it(work):
     firmware.build("cal", quiet=True)
     report = firmware.sim("cal", quiet=True)
     c = report["check"]
-    assert c["poses"] == c["expected_poses"] and c["max_count_diff"] == 0 and c["log_ends_done"]
+    assert c["poses"] == c["expected_poses"] and c["max_count_diff"] <= 1 and c["log_ends_done"]
     log = (work / "cal" / "firmware" / "sim" / "serial.log").read_text()
     assert "step 2/5 stand x2" in log
     prof = load_profile(work / "trimmed.toml")

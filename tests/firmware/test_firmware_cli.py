@@ -88,7 +88,8 @@ def test_sketch_folder_carries_the_start_delay_and_the_ide_builds_the_same_hex(t
     assert "#define GW_START_DELAY_MS 1234\n" in (folder / "gw_config.h").read_text()
     assert main(["firmware", "sketch", str(run), "--out", str(tmp_path / "ide"), "--start-delay-ms", "1234"]) == 0
     written = tmp_path / "ide" / "gridwalk"
-    assert sorted(p.name for p in written.iterdir()) == sorted(p.name for p in folder.iterdir())
+    names = sorted(p.name for p in written.iterdir() if p.name != "manifest.json")  # gridwalk's own record
+    assert names == sorted(p.name for p in folder.iterdir())
     for p in folder.iterdir():
         assert (written / p.name).read_bytes() == p.read_bytes(), p.name
     assert sh.which("arduino-builder"), "arduino-builder is missing: `make apt` installs it"

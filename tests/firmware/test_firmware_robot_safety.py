@@ -11,6 +11,9 @@ from gridwalk.robot import DEFAULT_PROFILE
 
 PLAN = [{"primitive": "forward", "count": 1}, {"primitive": "turn_left", "count": 1}]
 START = 1000.0  # ms: soft start done, "start" typed earlier at 100 ms begins the plan here (about)
+STOPPED = "stopped at step 1/2 call 1, 0/2 calls done"
+WAITS = ["reset: not a power-on, waiting for start", "ready", "unfinished (resume or start) at step 1/2 call 1, "
+         "0/2 calls done"]
 
 
 def _run(factory, **kw):
@@ -39,8 +42,8 @@ def test_reset_mid_plan_stands_and_waits(tmp_path_factory, tmp_path):
     s, profile, plan = simulate(run, tmp_path, 9000, extra=["--reset-at", "4000"])
     lines = _lines(s)
     assert lines[:3] == ["power-on", "ready", "step 1/2 forward x1"]
-    assert lines[3:] == ["reset: not a power-on, waiting for start", "ready"]
-    assert [r["kind"] for r in s["resets"]] == ["reset"]
+    assert lines[3:] == WAITS
+    assert [r["kind"] for r in s["reset_log"]] == ["reset"]
     p = s["pca9685"]
     assert p["prescale_writes"] == 1  # never put to sleep again: the PWM never stopped
     t, deg, on = trace_deg(s, profile)
@@ -48,7 +51,7 @@ def test_reset_mid_plan_stands_and_waits(tmp_path_factory, tmp_path):
     assert on[after].all()  # no output switched off: the servos kept their pose
     assert largest_step_deg(s, profile) <= step_limit_deg(profile)
     # Standing in neutral after the ramp, and nothing moves after "ready".
-    ready = s["lines"][-1]["t_ms"]  # the "ready" after the reset
+    ready = s["lines"][-2]["t_ms"]  # the "ready" after the reset
     assert (t <= ready + 1).all()
     last = np.round(deg[-1] * 450 / 180 + 150).astype(int)
     assert (last == _neutral_counts(profile)).all()
@@ -60,8 +63,7 @@ def test_start_after_reset_walks_from_step_1(tmp_path_factory, tmp_path):
     run = _run(tmp_path_factory)
     s, profile, plan = simulate(run, tmp_path, 20000, extra=["--reset-at", "4000"], send=["6000:start"])
     lines = _lines(s)
-    assert lines[3:] == ["reset: not a power-on, waiting for start", "ready",
-                         "step 1/2 forward x1", "step 2/2 turn_left x1", "done"]
+    assert lines[3:] == WAITS + ["step 1/2 forward x1", "step 2/2 turn_left x1", "done"]
     assert largest_step_deg(s, profile) <= step_limit_deg(profile)
 
 
@@ -69,7 +71,8 @@ def test_power_cycle_is_a_power_on(tmp_path_factory, tmp_path):
     """Power lost and back: RAM and the PCA9685 start over, so it is a power-on: soft start again."""
     run = _run(tmp_path_factory)
     s, profile, plan = simulate(run, tmp_path, 6500, extra=["--power-cycle-at", "4000"])
-    assert _lines(s)[3:] == ["power-on", "ready"]
+    # a power-on, but a walk was cut (the link's progress in EEPROM): it waits for resume or start
+    assert _lines(s)[3:] == ["power-on", "ready", WAITS[2]]
     assert s["pca9685"]["prescale_writes"] == 2
     t, deg, on = trace_deg(s, profile)
     after = t > 4000
@@ -80,7 +83,7 @@ def test_stop_mid_plan_holds_within_a_tick(tmp_path_factory, tmp_path):
     run = _run(tmp_path_factory)
     s, profile, plan = simulate(run, tmp_path, 9000, send=["3000:stop"])
     lines = _lines(s)
-    assert lines == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2"]
+    assert lines == ["power-on", "ready", "step 1/2 forward x1", STOPPED]
     t, _, _ = trace_deg(s, profile)
     typed_end = 3000 + 0.1 * 5  # "stop\n" typed one byte per 100 us
     assert t[-1] <= typed_end + profile.gait.tick_ms + 2  # the tick under way at most, then nothing
@@ -95,8 +98,9 @@ def test_s_then_start_walks_from_step_1(tmp_path_factory, tmp_path):
     s, profile, plan = simulate(run, tmp_path, 20000,
                                 send=["2500:s", f"3000:{junk}start", "3500:\x01\x7fwhat", "4000:start"])
     lines = _lines(s)
-    assert lines == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2",
-                     "error: unknown command: what", "step 1/2 forward x1", "step 2/2 turn_left x1", "done"]
+    # the overlong line and the one with control bytes are dropped whole
+    assert lines == ["power-on", "ready", "step 1/2 forward x1", STOPPED, "step 1/2 forward x1",
+                     "step 2/2 turn_left x1", "done"]
     assert largest_step_deg(s, profile) <= step_limit_deg(profile)
 
 
@@ -146,20 +150,21 @@ def test_stop_button(tmp_path_factory, tmp_path):
     toml = DEFAULT_PROFILE.read_text() + "\n[board]\nstop_button_pin = 2\n"
     run = _run(tmp_path_factory, profile_toml=toml)
     s, profile, plan = simulate(run, tmp_path, 7000, extra=["--pin-low", "2500:2:3", "--pin-low", "4000:2:50"])
-    assert _lines(s) == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2"]
+    assert _lines(s) == ["power-on", "ready", "step 1/2 forward x1", STOPPED]
     t, _, _ = trace_deg(s, profile)
     assert 4000 < t[-1] <= 4000 + 10 + profile.gait.tick_ms + 2
 
 
 def test_watchdog_turns_a_hang_into_a_reset_that_waits(tmp_path_factory, tmp_path):
-    """A test build hangs when step 2 begins: the watchdog (500 ms) resets the MCU, which then stands and waits."""
+    """A test build (-DGW_TEST_HANG) hangs when step 2 begins: the watchdog (500 ms) resets the MCU, which then
+    stands and waits (the link's progress says where: the first call was done)."""
     run = _run(tmp_path_factory, extra_defs="-DGW_TEST_HANG")
     s, profile, plan = simulate(run, tmp_path, 12000)
-    assert [r["kind"] for r in s["resets"]] == ["watchdog"]
+    assert [r["kind"] for r in s["reset_log"]] == ["watchdog"]
     lines = _lines(s)
-    assert lines[:3] == ["power-on", "ready", "step 1/2 forward x1"]
-    assert lines[3:] == ["reset: not a power-on, waiting for start", "ready"]
-    hang = _line_t(s, "reset") - s["resets"][0]["t_ms"]
+    assert lines[:3] == ["power-on", "ready", "step 1/2 forward x1"]  # it hangs as step 2 begins
+    assert lines[3:] == WAITS[:2] + ["unfinished (resume or start) at step 2/2 call 1, 1/2 calls done"]
+    hang = _line_t(s, "reset") - s["reset_log"][0]["t_ms"]
     assert 0 <= hang < 50
     assert largest_step_deg(s, profile) <= step_limit_deg(profile)
 
@@ -167,6 +172,5 @@ def test_watchdog_turns_a_hang_into_a_reset_that_waits(tmp_path_factory, tmp_pat
 def test_reset_while_waiting_after_a_stop_still_waits(tmp_path_factory, tmp_path):
     run = _run(tmp_path_factory)
     s, profile, plan = simulate(run, tmp_path, 8000, send=["2500:stop"], extra=["--reset-at", "4000"])
-    assert _lines(s) == ["power-on", "ready", "step 1/2 forward x1", "stopped at step 1/2",
-                         "reset: not a power-on, waiting for start", "ready"]
+    assert _lines(s) == ["power-on", "ready", "step 1/2 forward x1", STOPPED] + WAITS
     assert largest_step_deg(s, profile) <= step_limit_deg(profile)

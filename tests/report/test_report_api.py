@@ -17,7 +17,7 @@ def test_run_from_rows_text_or_a_file_is_the_cli_run(tmp_path):
     by_file = gridwalk.run(str(tmp_path / "paper.txt"), seed=0)
     for r in (by_rows, by_text, by_file):
         assert r.actions == PAPER_ROUTE and r.coords[0] == [0, 3] and r.coords[-1] == [3, 0]
-        assert r.robot_seconds["heading"] == pytest.approx(342.9)
+        assert r.robot_seconds["heading"] == pytest.approx(461.94)
     assert (by_rows.q == by_file.q).all()
     folder = by_file.save(tmp_path / "api")
     from gridwalk.cli import main
