@@ -103,7 +103,7 @@ def test_injection_through_a_profile_name_is_refused(tmp_path, capsys):
     for bad in ('x */ static const int injected = 42; /*', 'a\\n#include \\"/etc/passwd\\"\\nb'):
         (run / "robot.toml").write_text(re.sub(r'(?m)^name = ".*"$', lambda m: f'name = "{bad}"', text))
         (run / "config.toml").write_text('profile = "robot.toml"\n')
-        refused(capsys, ["firmware", "build", str(run)], match="name must be a letter")
+        refused(capsys, ["firmware", "build", str(run)], match="name must be (a letter|one line of printable)")
     assert not (run / "firmware").exists()
 
 

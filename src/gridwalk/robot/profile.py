@@ -217,6 +217,7 @@ class _Reader:
         v, source, rng = t["value"], t.get("source", ""), t.get("range")
         if not isinstance(source, str):
             raise self.fail(f"{key}.source", f"must be a string, got {source!r}")
+        _check_text(self, f"{key}.source", source)
         if rng is not None:
             if (not isinstance(rng, list) or len(rng) != 2
                     or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
@@ -250,6 +251,7 @@ class _Reader:
         v = self.raw(key, default)
         if not isinstance(v, str):
             raise self.fail(key, f"must be a string, got {v!r}")
+        _check_text(self, key, v)
         return v
 
     def vector(self, key: str, kind: type) -> tuple:
@@ -277,6 +279,18 @@ class _Reader:
         extra = sorted(set(self.t) - self.used)
         if extra:
             raise self.fail(extra[0], "is not a known field (misspelt?)")
+
+
+TEXT_MAX = 2000  # characters of a profile's description or a value's source
+
+
+def _check_text(r: "_Reader", key: str, v: str) -> None:
+    """Profile text is shown on terminals and in reports: one line of printable characters (no terminal escape
+    sequences), of sane length."""
+    if len(v) > TEXT_MAX or not v.isprintable():
+        bad = next((c for c in v if not c.isprintable()), None)
+        why = f"holds the control character {bad!r}" if bad is not None else f"is longer than {TEXT_MAX} characters"
+        raise r.fail(key, f"must be one line of printable text; it {why}")
 
 
 def _huge_int(v) -> int | None:
