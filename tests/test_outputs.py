@@ -230,6 +230,18 @@ def test_stale_temp_folders_are_cleaned_by_the_next_run(work):
     assert (users / "data").read_text() == "mine" and live.exists()
 
 
+def test_a_dead_commands_temporary_subfolder_does_not_block_a_replacement(work, capsys):
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
+    with runs.atomic_dir(work / "r" / "firmware", kind="firmware") as t:
+        (t / "gridwalk.hex").write_text(":00000001FF\n")
+    dead = work / "r" / "firmware" / ".sim.tmp-0123456789abcdef"  # a `firmware sim` killed by SIGKILL
+    dead.mkdir()
+    (dead / "manifest.json").write_text(json.dumps({"tool": "gridwalk", "complete": False}))
+    (dead / "trace.csv").write_text("t_ms\n")
+    assert main(["run", "--no-report", "--map", "paper.txt", "--out", "r"]) == 0
+    assert not (work / "r" / "firmware").exists()
+
+
 def _run_and_stop(work, sig, patch: str):
     """A real `gridwalk run` stopped by `sig` while its temporary folder exists."""
     driver = f"""

@@ -124,6 +124,7 @@ def check_out_dir(out: str | Path, *, force: bool = False, inputs=(), label: str
         if not p.is_dir():
             raise UserError(f"{label}: exists and is not a folder")
         _protected(p, label)
+        clean_stale_tree(p)  # a dead run's temporary subfolder is gridwalk's own litter, not the user's file
         # Read under the parent's lock: another run may be switching this very folder.
         fd = None if _locked else _lock_parent(Path(os.path.abspath(p)).parent)
         try:
@@ -342,6 +343,14 @@ def _lock_parent(parent: Path) -> int | None:
     of this process's own temporary folders (a batch's run folders: private, and already locked by us)."""
     st = os.stat(parent)
     return None if (st.st_dev, st.st_ino) in _HELD else _lock(parent)
+
+
+def clean_stale_tree(folder: Path) -> None:
+    """clean_stale in `folder` and every folder below it that holds a temporary folder's name (links not
+    followed)."""
+    found = [Path(d) for d, dirs, _ in os.walk(folder) if any(_TEMP_RE.match(n) for n in dirs)]
+    for d in found:
+        clean_stale(d)
 
 
 def _temp_sibling(out: Path, kind: str) -> tuple[Path, int]:
