@@ -102,6 +102,22 @@ class PathText:
         return v
 
 
+@dataclass(frozen=True)
+class Name:
+    """A name of letters, digits and _ (which names exist is checked where they are used: a profile's gait sets)."""
+
+    word: str | None = None
+
+    def __call__(self, name: str, v):
+        import re
+
+        if self.word is not None and isinstance(v, str) and v.strip() == self.word:
+            return self.word
+        if not isinstance(v, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,31}", v):
+            raise UserError(f"{name}: {v!r} is not a name (a letter, then letters, digits or _)")
+        return v
+
+
 def setting(default: Any, help: str, check, shown: str | None = None):
     """A RunConfig field: `help` without the default, which is appended (`shown` if the value alone says too
     little, e.g. for None; "" for none)."""
@@ -156,6 +172,9 @@ class RunConfig:
                                                                                    word=PROFILE),
                                    shown="profile: the robot profile's")
     profile: str | None = setting(None, "robot profile TOML", PathText(), shown="the paper's quadruped")
+    gait_set: str = setting(PROFILE, "the profile's gait set: standard (servo-safe) or paper (the authors' gaits, "
+                            "for comparison; firmware build refuses it)", Name(word=PROFILE),
+                            shown="profile: the profile's, standard")
 
 
 SETTINGS = fields(RunConfig)

@@ -33,13 +33,16 @@ def read_trace(path: Path) -> tuple[list[float], list[list[int]]]:
 
 
 def check_against_plan(summary: dict, profile, plan: Sequence[MotionStep]) -> dict:
-    """Compare a simulated run with gridwalk.robot.plan_poses: the poses after the start (the first burst is the
-    power-up neutral), their times relative to the plan's t = 0 burst, every move's duration, the log."""
+    """Compare a simulated run with gridwalk.robot.plan_poses: the poses from the plan's t = 0 burst on (the first
+    burst after the last "ready": before it the soft start, or the ramp from a pose held over a reset), their
+    times relative to it, every move's duration, the log."""
     ps = plan_poses(profile, plan)
     times, poses = read_trace(Path(summary["trace"]))
     ch = list(profile.servos.channel)
-    got = np.array([[p[c] for c in ch] for p in poses[1:]], dtype=np.int64)  # joint order
-    t = np.array(times[1:]) - (times[1] if len(times) > 1 else 0.0)
+    ready_t = max((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "ready"), default=0.0)
+    first = next((i for i, tt in enumerate(times) if tt >= ready_t), len(times))
+    got = np.array([[p[c] for c in ch] for p in poses[first:]], dtype=np.int64).reshape(-1, len(ch))  # joint order
+    t = np.array(times[first:]) - (times[first] if len(times) > first else 0.0)
     lines = [ln["text"] for ln in summary["lines"]]
     done_t = next((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "done"), None)
     res = {"poses": len(got), "expected_poses": len(ps), "end": summary["end"], "log_ends_done": lines[-1:] == ["done"],

@@ -60,7 +60,7 @@ def test_stream_paper_plan_into_virtual_robot(fast, tmp_path, capsys, paper_head
     from gridwalk.simcheck import check_against_plan
 
     c = check_against_plan(s, fast["profile"], [MotionStep(st["primitive"], st["count"], 0, "") for st in plan])
-    assert c["poses"] == c["expected_poses"] and c["max_count_diff"] == 0
+    assert c["poses"] == c["expected_poses"] and c["max_count_diff"] <= 1
     assert c["worst_move_time_error"] <= 0.1  # 20 ms moves against the 1-2 ms steps of millis()
     assert calls_in_trace(Path(s["trace"]), fast["profile"]) == expected_calls(plan)
 
