@@ -119,6 +119,7 @@ def first_step(repeat: int) -> int:
         for i in range(repeat):
             vr = VirtualRobot(elf, tmp / f"vr-{k}-{i}", harness, realtime=1.0).start()  # a new robot each time
             try:
+                time.sleep(2.0)  # its soft start (1 s) is over: it stands ready, as a robot switched on earlier
                 t0 = time.monotonic()
                 link = Link(vr.port)
                 link.connect()
