@@ -247,3 +247,12 @@ def test_real_trials_are_drawn_as_fig6_and_kept_for_redraws(paper_copy, tmp_path
     err = capsys.readouterr().err
     assert err.startswith("error: trials") and "line 2" in err and err.count("\n") == 1
     assert {p.name: p.read_bytes() for p in report.iterdir()} == before
+
+
+def test_drawing_on_both_cores_gives_the_same_pictures(paper_run):
+    from gridwalk.report import data
+    from gridwalk.report.build import _draw
+
+    run = data.load(paper_run)
+    names = ["grid", "training", "plan"]
+    assert _draw(run, names, fork=True) == _draw(run, names, fork=False)

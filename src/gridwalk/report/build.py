@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,7 +87,39 @@ def available() -> bool:
 NOT_AVAILABLE = "matplotlib is not installed (pip install 'gridwalk[report]')"
 
 
-def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float | None = None) -> Written:
+def _draw(run: RunFolder, names: list[str], fork: bool) -> dict[str, bytes]:
+    """PNG bytes of each named figure. With fork (the report's own helper process only: single-threaded and
+    with matplotlib loaded), a forked copy draws the first figure on the other core while this process draws
+    the rest; if the copy fails, the figure is drawn here, so its error surfaces as it would without fork."""
+    def png(name):
+        fig = FIGURES[name][0](run)
+        return None if fig is None else _png(fig)
+
+    if not (fork and len(names) > 1 and hasattr(os, "fork")):
+        return {n: png(n) for n in names}
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the copy: draw, send, leave without running anything of the parent's
+        code = 1
+        try:
+            os.close(r)
+            data = png(names[0]) or b""
+            with os.fdopen(w, "wb") as f:
+                f.write(data)
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    out = {n: png(n) for n in names[1:]}
+    with os.fdopen(r, "rb") as f:
+        first = f.read()
+    _, status = os.waitpid(pid, 0)
+    out[names[0]] = first if status == 0 and first else png(names[0])
+    return {n: out[n] for n in names}
+
+
+def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float | None = None,
+          fork: bool = False) -> Written:
     """RUN_DIR/report/: one PNG per figure the run has data for, and report.html that embeds them all.
     trials: a CSV of real trials in the paper's form (see gridwalk.calibrate.trials), drawn as Fig. 6."""
     from gridwalk.report.page import render
@@ -95,12 +128,10 @@ def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float 
     if not available():
         raise UserError(f"report: {NOT_AVAILABLE}")
     run = load(run_dir, trials, cell_cm)
-    drawn: list[tuple[str, str, bytes, str]] = []  # (file, title, png, caption)
-    for name, (draw, have, caption) in FIGURES.items():
-        if have(run):
-            fig = draw(run)
-            if fig is not None:
-                drawn.append((f"{name}.png", name, _png(fig), caption))
+    names = [name for name, (_, have, _) in FIGURES.items() if have(run)]
+    pngs = _draw(run, names, fork)
+    # (file, name, png, caption) of every figure drawn
+    drawn = [(f"{n}.png", n, pngs[n], FIGURES[n][2]) for n in names if pngs[n] is not None]
     others = [(title, data) for title, p in run.pictures if (data := _foreign_png(p)) is not None]
     with atomic_dir(Path(run_dir) / "report") as tmp:
         for file, _, data, _ in drawn:

@@ -80,7 +80,7 @@ def main() -> int:
     from gridwalk.report.build import write
 
     try:
-        done = write(line)
+        done = write(line, fork=True)  # this process is single-threaded and warm: both cores draw
         answer = {"folder": str(done.folder), "pictures": list(done.pictures), "seconds": done.seconds}
     except UserError as e:
         answer = {"user_error": str(e)}
