@@ -250,9 +250,9 @@ def test_real_trials_are_drawn_as_fig6_and_kept_for_redraws(paper_copy, tmp_path
 
 
 def test_drawing_on_both_cores_gives_the_same_pictures(paper_run):
-    from gridwalk.report import data
-    from gridwalk.report.build import _draw
-
-    run = data.load(paper_run)
-    names = ["grid", "training", "plan"]
-    assert _draw(run, names, fork=True) == _draw(run, names, fork=False)
+    # In a fresh process, as the report's helper does it: forking this test process (with its threads) is not.
+    code = ("import sys; from gridwalk.report import data; from gridwalk.report.build import _draw; "
+            "run = data.load(sys.argv[1]); names = ['grid', 'training', 'plan']; "
+            "print(_draw(run, names, fork=True) == _draw(run, names, fork=False))")
+    out = subprocess.run([sys.executable, "-c", code, str(paper_run)], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True"
