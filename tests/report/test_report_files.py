@@ -256,3 +256,16 @@ def test_drawing_on_both_cores_gives_the_same_pictures(paper_run):
             "print(_draw(run, names, fork=True) == _draw(run, names, fork=False))")
     out = subprocess.run([sys.executable, "-c", code, str(paper_run)], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "True"
+
+
+def test_a_report_folder_gridwalk_did_not_write_is_kept_unless_forced(paper_copy, capsys):
+    import shutil
+
+    shutil.rmtree(paper_copy / "report")
+    (paper_copy / "report").mkdir()
+    (paper_copy / "report" / "notes.txt").write_text("mine")
+    assert main(["report", str(paper_copy)]) == 2
+    assert "not replaced" in capsys.readouterr().err
+    assert (paper_copy / "report" / "notes.txt").read_text() == "mine"
+    assert main(["report", str(paper_copy), "--force", "--quiet"]) == 0
+    assert not (paper_copy / "report" / "notes.txt").exists() and (paper_copy / "report" / "grid.png").is_file()

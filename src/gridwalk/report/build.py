@@ -119,7 +119,7 @@ def _draw(run: RunFolder, names: list[str], fork: bool) -> dict[str, bytes]:
 
 
 def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float | None = None,
-          fork: bool = False) -> Written:
+          fork: bool = False, force: bool = False) -> Written:
     """RUN_DIR/report/: one PNG per figure the run has data for, and report.html that embeds them all.
     trials: a CSV of real trials in the paper's form (see gridwalk.calibrate.trials), drawn as Fig. 6."""
     from gridwalk.report.page import render
@@ -133,7 +133,8 @@ def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float 
     # (file, name, png, caption) of every figure drawn
     drawn = [(f"{n}.png", n, pngs[n], FIGURES[n][2]) for n in names if pngs[n] is not None]
     others = [(title, data) for title, p in run.pictures if (data := _foreign_png(p)) is not None]
-    with atomic_dir(Path(run_dir) / "report") as tmp:
+    # The trials table is read before the switch and written again into the new report/: never an input lost.
+    with atomic_dir(Path(run_dir) / "report", kind="report", force=force) as tmp:
         for file, _, data, _ in drawn:
             (tmp / file).write_bytes(data)
         if run.trials_csv is not None:
