@@ -111,6 +111,9 @@ def training(run: RunFolder):
         top_ax.plot(ep[th], ret[th], color=SKY, lw=0.8, label="each episode")
         top_ax.plot(ep, _moving_average(ret, w), color=BLUE, lw=2.2, label=f"mean of the last {w}")
         top_ax.set_ylim(0, max(1.0, float(ret.max()) * 1.05) if len(ret) else 1.0)
+        if not ok.any():
+            top_ax.text(0.5, 0.55, "no episode reached the goal:\nwithout a reward to follow, the learner only wanders",
+                        transform=top_ax.transAxes, ha="center", va="center", fontsize=9, color="#444444")
         meta = attempts_meta[k - 1] if 0 < k <= len(attempts_meta) else {}
         verdict = "greedy route shortest and safe ✓" if meta.get("ok", True) else "route not shortest: retried"
         _axtitle(top_ax, f"attempt {k}: {len(ep)} episodes, {meta.get('init', '?')} start — {verdict}",
