@@ -96,26 +96,27 @@ class Run:
         return render_header(self.route.actions, cells, self.coords, self.result.steps, map_rows=self.grid.rows)
 
     # files
-    def save(self, out: str | Path | None = None, report: bool = False) -> Path:
-        """Write the run folder (atomically; default: the config's `out`, else runs/<map name>)."""
+    def save(self, out: str | Path | None = None, report: bool = False, force: bool = False) -> Path:
+        """Write the run folder (atomically; default: the config's `out`, else runs/<map name>). As the CLI, it
+        replaces only a folder gridwalk wrote, unless force."""
         from gridwalk import pipeline
-        from gridwalk.runs import check_out_dir
+        from gridwalk.runs import check_out_dir, safe_name
 
-        folder = Path(out or self.config.out or Path("runs") / Path(self.config.map).stem)
-        check_out_dir(str(folder))
-        pipeline.write(self.result, str(folder))
+        folder = Path(out or self.config.out or Path("runs") / safe_name(Path(self.config.map).stem))
+        check_out_dir(str(folder), force=force)
+        pipeline.write(self.result, str(folder), force=force)
         self.folder = folder
         if report:
             self.report()
         return folder
 
-    def report(self, out: str | Path | None = None) -> Path:
+    def report(self, out: str | Path | None = None, force: bool = False) -> Path:
         """Draw RUN_DIR/report/ (saving the run folder first if it is not saved yet); returns report.html."""
         from gridwalk.report import write
 
         if out is not None or self.folder is None:
-            self.save(out)
-        return write(self.folder).html
+            self.save(out, force=force)
+        return write(self.folder, force=force).html
 
     def figure(self, name: str):
         """One of the report's figures as a matplotlib Figure: grid, training, plan (firmware, twin after those
