@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from gridwalk.errors import UserError
-from gridwalk.files import read_text
+from gridwalk.files import PLAN_MAX_BYTES, read_text
 
 TRAINING_FIELDS = ("attempt", "episode", "return", "steps", "epsilon", "success")
 
@@ -50,7 +50,7 @@ def _json(path: Path, what: str) -> dict | None:
     if not path.is_file():
         return None
     try:
-        data = json.loads(read_text(path, what))
+        data = json.loads(read_text(path, what, limit=PLAN_MAX_BYTES))  # a large map's plan and twin are MBs
     except json.JSONDecodeError as e:
         raise UserError(f"{what}: not valid JSON ({e.msg}, line {e.lineno})") from None
     if not isinstance(data, dict):
@@ -60,7 +60,7 @@ def _json(path: Path, what: str) -> dict | None:
 
 def read_training(path: Path) -> dict[str, np.ndarray]:
     """training.csv -> columns. Older run folders have no attempt column: one attempt."""
-    text = read_text(path, f"{path}")
+    text = read_text(path, f"{path}", limit=PLAN_MAX_BYTES)
     header, _, body = text.partition("\n")
     names = header.strip().split(",")
     missing = [n for n in TRAINING_FIELDS[1:] if n not in names]

@@ -179,8 +179,9 @@ def _start_goal(ax, run: RunFolder, big: int):
                     zorder=9, bbox=dict(boxstyle="square,pad=0.12", fc="white", ec="none", alpha=0.85))
         return
     size = max(30.0, min(200.0, 3000.0 / big))
-    ax.scatter([sx], [sy], s=size, marker="o", facecolor="white", edgecolor=BLACK, lw=1.5, zorder=9)
-    ax.scatter([gx], [gy], s=size * 1.8, marker="*", facecolor=YELLOW, edgecolor=BLACK, lw=1.0, zorder=9)
+    ax.scatter([sx], [sy], s=size, marker="o", facecolor="white", edgecolor=BLACK, lw=1.5, zorder=9, clip_on=False)
+    ax.scatter([gx], [gy], s=size * 1.8, marker="*", facecolor=YELLOW, edgecolor=BLACK, lw=1.0, zorder=9,
+               clip_on=False)
 
 
 def _turn_points(run: RunFolder):
@@ -202,6 +203,7 @@ def _turn_points(run: RunFolder):
 def grid(run: RunFolder):
     """Two panels: what was learned (V = max Q, greedy arrows) and what the robot will do (route, turns)."""
     Figure = _mpl()
+    import matplotlib
     from matplotlib.colors import ListedColormap
 
     n_rows, n_cols = run.shape
@@ -231,13 +233,22 @@ def grid(run: RunFolder):
         live = v[~terminal]
         lo, hi = (float(live.min()), float(live.max())) if live.size else (0.0, 1.0)
         # The goal and the holes end an episode, so their value is 0 by definition: they are not coloured.
-        im = left.imshow(np.ma.masked_array(v, mask=terminal), cmap="cividis", extent=ext, origin="upper",
-                         interpolation="nearest", vmin=lo, vmax=hi if hi > lo else lo + 1e-9)
+        # V is about gamma ** (moves to the goal): on a large map a log scale keeps the far cells apart.
+        log = lo > 0 and hi / lo > 50
+        norm = None
+        if log:
+            from matplotlib.colors import LogNorm
+
+            norm = LogNorm(vmin=lo, vmax=hi)
+        cmap = matplotlib.colormaps["cividis"].with_extremes(bad="#ffffff")
+        im = left.imshow(np.ma.masked_array(v, mask=terminal), cmap=cmap, extent=ext, origin="upper",
+                         interpolation="nearest", norm=norm, vmin=None if log else lo,
+                         vmax=None if log else (hi if hi > lo else lo + 1e-9))
         cax = _box(fig, L + side + 0.12, B + 0.25 * side, 0.15, 0.5 * side)
         cb = fig.colorbar(im, cax=cax)
         gamma = run.plan.get("learning", {}).get("gamma", 0.99)
-        cb.set_label(f"value V = max Q: brighter = closer to the goal\n(discounted reward, γ = {gamma:g})",
-                     fontsize=9)
+        cb.set_label(f"value V = max Q: brighter = closer to the goal\n(discounted reward, γ = {gamma:g}"
+                     + (", log scale)" if log else ")"), fontsize=9)
         if big <= ARROW_MAX_SIDE:
             best = q.argmax(axis=2)
             flat = np.ptp(q, axis=2) == 0  # nothing learned there: no arrow
@@ -261,8 +272,8 @@ def grid(run: RunFolder):
                  interpolation="nearest", vmin=0, vmax=1)
     xy = _xy(run.plan["cells"], n_rows)
     lw = max(2.0, min(4.0, 0.12 * cell_pt))
-    right.plot(xy[:, 0], xy[:, 1], color=BLUE, lw=lw, zorder=4, solid_capstyle="round",
-               label=f"route: {len(xy) - 1} moves")
+    right.plot(xy[:, 0], xy[:, 1], color=BLUE, lw=lw, zorder=4, solid_capstyle="round", clip_on=False,
+               label=f"route: {len(xy) - 1} moves")  # not clipped: a route along the border stays visible
     if 1 < len(xy) <= 4 * LABEL_MAX_CELLS:
         mid = (xy[1:] + xy[:-1]) / 2
         d = (xy[1:] - xy[:-1]) * 0.3
@@ -315,6 +326,13 @@ def grid(run: RunFolder):
 
 # ------------------------------------------------------------------------------------------------ the plan
 
+def duration(seconds: float) -> str:
+    """Robot time for a reader: 342.9 s = 5.7 min, or hours on a large map."""
+    if seconds >= 3 * 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds:.1f} s = {seconds / 60:.1f} min"
+
+
 def mode_steps(run: RunFolder) -> dict[str, list[dict]]:
     """The plan's steps in both motion modes (the run's and the other, recomputed from the same route)."""
     from gridwalk.grid import ACTIONS
@@ -346,11 +364,12 @@ def step_times(steps: list[dict], gait_seconds: dict) -> tuple[np.ndarray, np.nd
 
 def _timeline_row(ax, y, steps, start, dur, height=0.6, text=True):
     prims = np.array([s["primitive"] for s in steps])
+    edge = "white" if len(steps) <= 200 else "none"  # white gaps between steps, unless they would hide the bars
     for p, colour in PRIM_COLOUR.items():
         sel = prims == p
         if sel.any():
             ax.broken_barh(list(zip(start[sel], dur[sel])), (y - height / 2, height), facecolors=colour,
-                           edgecolor="white", linewidth=0.8)
+                           edgecolor=edge, linewidth=0.8)
     if text and len(steps) <= TEXT_MAX_STEPS:
         total = float(start[-1] + dur[-1]) if len(dur) else 1.0
         for s, x0, w in zip(steps, start, dur):
@@ -394,7 +413,7 @@ def plan(run: RunFolder):
         total = est.get(m) or float(dur.sum())
         who = "this plan" if m == mine else ("the authors' way" if m == "paper" else "alternative")
         name = f"{m} mode" if run.kind == "route" else f"{m} run"
-        labels.append(f"{name}\n({who})\n{total:.1f} s = {total / 60:.1f} min")
+        labels.append(f"{name}\n({who})\n{duration(total)}")
     ax.set_yticks(range(len(order) - 1, -1, -1), labels)
     ax.set_ylim(-0.55, len(order) - 0.45)
     ax.set_xlim(0, None)
