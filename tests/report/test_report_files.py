@@ -269,3 +269,13 @@ def test_a_report_folder_gridwalk_did_not_write_is_kept_unless_forced(paper_copy
     assert (paper_copy / "report" / "notes.txt").read_text() == "mine"
     assert main(["report", str(paper_copy), "--force", "--quiet"]) == 0
     assert not (paper_copy / "report" / "notes.txt").exists() and (paper_copy / "report" / "grid.png").is_file()
+
+
+def test_batch_draws_reports_only_when_asked(tmp_path):
+    (tmp_path / "paper.txt").write_text("\n".join(PAPER) + "\n")
+    (tmp_path / "small.txt").write_text("SFF\nFHF\nFFG\n")
+    maps = [str(tmp_path / "paper.txt"), str(tmp_path / "small.txt")]
+    assert main(["batch", *maps, "--out", str(tmp_path / "plain"), "--quiet"]) == 0
+    assert not any((tmp_path / "plain" / m / "report").exists() for m in ("paper", "small"))
+    assert main(["batch", *maps, "--out", str(tmp_path / "drawn"), "--report", "--quiet"]) == 0
+    assert all((tmp_path / "drawn" / m / "report" / "report.html").is_file() for m in ("paper", "small"))
