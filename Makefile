@@ -28,6 +28,7 @@ demo: apt venv
 	$(BIN)/gridwalk run examples/paper_4x4.toml --out runs/paper
 	$(BIN)/gridwalk firmware build runs/paper
 	$(BIN)/gridwalk firmware sim runs/paper
+	$(BIN)/gridwalk report runs/paper
 
 test: apt venv
 	$(BIN)/python -m pytest tests
