@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from pathlib import Path
 
 from gridwalk.report.data import RunFolder
@@ -53,6 +54,11 @@ pre { background:var(--bg); border:1px solid var(--line); border-radius:6px; pad
 
 def esc(x) -> str:
     return html.escape(str(x), quote=True)
+
+
+def prose(text: str) -> str:
+    """Escaped text with `code` spans shown as code."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", esc(text))
 
 
 def _data_uri(png: bytes) -> str:
@@ -142,8 +148,9 @@ def _learning(run: RunFolder) -> str:
     facts = [
         f"alpha {ln.get('alpha')}, gamma {ln.get('gamma')}, epsilon {eps.get('min')} + "
         f"({eps.get('max')} − {eps.get('min')})·exp(−{eps.get('decay')}·episode)",
-        f"episodes are {'1000-step blocks with restarts (the authors’ reading)' if ln.get('episodes') == 'block' else 'single tries'}"
-        f", {ln.get('steps_per_episode')} steps each, a try ends after {ln.get('time_limit')} steps",
+        (f"an episode is a block of {ln.get('steps_per_episode')} steps in which the learner starts again after "
+         f"each hole, goal or {ln.get('time_limit')} steps (the authors' reading)" if ln.get("episodes") == "block"
+         else f"an episode is one try from the start, at most {ln.get('steps_per_episode')} steps"),
         f"{ln.get('env_steps', 0):,} environment steps, {ln.get('successful_episodes', 0):,} episodes reached the goal",
     ]
     if exact:
@@ -271,7 +278,7 @@ def render(run: RunFolder, drawn, others) -> str:
     route = run.kind == "route"
     figs = "\n".join(
         f'<figure id="fig-{esc(name)}"><img src="{_data_uri(png)}" alt="{esc(name)} figure" '
-        f'width="{_png_size(png)[0]}" height="{_png_size(png)[1]}"><figcaption>{esc(cap)}</figcaption></figure>'
+        f'width="{_png_size(png)[0]}" height="{_png_size(png)[1]}"><figcaption>{prose(cap)}</figcaption></figure>'
         for _, name, png, cap in drawn)
     extra = "\n".join(
         f'<figure><img src="{_data_uri(png)}" alt="{esc(title)}"><figcaption>{esc(title)}</figcaption></figure>'
