@@ -42,14 +42,15 @@ def test_run_writes_every_output(work, capsys):
     assert len(plan["cells"]) == len(plan["actions"]) + 1 == len(plan["coords"])
     assert plan["coords"][0] == [0, 3] and plan["coords"][-1] == [3, 0]
     assert plan["reached_goal"] is True and plan["episodes_used"] == 500
-    assert sum(s["count"] for s in plan["motion"]) == 83
+    # The shipped "standard" gaits: 9 forward calls per cell, 14 / 13 turn calls per 90 deg (estimated).
+    assert sum(s["count"] for s in plan["motion"]) == 95 and plan["gait_set"] == "standard"
     assert plan["estimated_robot_seconds"] < plan["estimated_robot_seconds_by_mode"]["paper"]
     # The estimate is the robot's own pose stream of this very plan, read from the run's profile copy.
     from gridwalk.motion import read_plan
     from gridwalk.robot import load_profile, plan_poses
 
     stream = plan_poses(load_profile(work / "out" / "robot.toml"), read_plan(plan["motion"]))
-    assert plan["estimated_robot_seconds"] == pytest.approx(stream.duration_s) == pytest.approx(342.9)
+    assert plan["estimated_robot_seconds"] == pytest.approx(stream.duration_s) == pytest.approx(461.94)
     q = np.load(work / "out" / "q_table.npy")
     assert q.shape == (16, 4)
     rows = list(csv.reader((work / "out" / "q_table.csv").open()))

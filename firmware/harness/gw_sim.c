@@ -10,14 +10,22 @@
  *     --send MS:TEXT      type TEXT (plus "\n") into the UART at MS simulated ms; repeatable
  *     --addr A            7-bit I2C address of the virtual PCA9685 (default 0x40)
  *     --fail-after N      the device stops answering (NACK) after N pose bursts
+ *     --fail-for K        ... and answers again after K refused transactions (default: never again)
  *     --millis-start V    set the Arduino core's timer0_millis to V right after start-up
  *     --end-on-line TEXT  end the run (end "done") 50 ms after the firmware prints the line TEXT
- *     --reset-at MS       reset the MCU at MS simulated ms (EEPROM kept, like the reset pin); repeatable
+ *     --reset-at MS       reset the MCU at MS simulated ms (reset pin, DTR auto-reset, brown-out): SRAM,
+ *                         EEPROM and the PCA9685 keep their contents; repeatable
+ *     --power-cycle-at MS power lost and back at MS: SRAM cleared, the PCA9685 back to its power-on state
+ *                         (EEPROM kept); repeatable
+ *     --pin-low MS:PIN:DUR  hold Arduino pin PIN low for DUR ms from MS (a push button to GND); repeatable
+ *     --watch-pin PIN     record the level of Arduino pin PIN (e.g. the PCA9685's OE) in the summary
  *     --eeprom FILE       the EEPROM's 1024 bytes: read at start if FILE exists, written at the end
  *     --pty               the UART on a pseudo-terminal: its path is the first line on stdout
  *                         ("pty /dev/pts/N"); runs until SIGTERM/SIGINT or --limit-ms
  *     --realtime F        never run faster than F x real time (pty use; 0 = as fast as it goes)
  *
+ * Like the UNO's Optiboot, every start (power-on, injected reset, watchdog reset) leaves MCUSR = 0 and the
+ * watchdog off when the sketch begins: no test can pass on MCUSR while a real board would restart.
  * Deterministic: no real-time sleeping (simavr's sleep callback is replaced), the host
  * clock is only read to report the simulation speed. The run ends when the firmware
  * sleeps with interrupts off (simavr's cpu_Done), crashes, or at the time limit.
@@ -41,6 +49,7 @@
 #include <simavr/avr_twi.h>
 #include <simavr/avr_uart.h>
 #include <simavr/avr_eeprom.h>
+#include <simavr/avr_ioport.h>
 
 /* The board: the Makefile passes the MCU name and clock of firmware/toolchain.mk (GW_SIM_MCU, F_CPU_HZ). */
 #if !defined(GW_SIM_MCU) || !defined(F_CPU_HZ)
@@ -48,6 +57,10 @@
 #endif
 #define MAX_SENDS 8
 #define MAX_RESETS 16
+#define MAX_PINS 16
+#define MAX_PIN_CHANGES 256
+#define MCUSR_ADDR 0x54   /* ATmega328P MCUSR (I/O 0x34) in data space */
+#define WDTCSR_ADDR 0x60
 #define MAX_LINES 4096
 #define LINE_MAX_LEN 120
 
@@ -65,7 +78,10 @@ typedef struct {
     long bursts;           /* transactions that wrote LED registers */
     long transactions;
     long fail_after;       /* -1: never */
+    long fail_for;         /* -1: forever */
     int failing;
+    long fail_transactions; /* transactions refused while failing */
+    long all_led_off_writes; /* ALL_LED_OFF_H written with its full-off bit */
     long nacks;
     long prescale_writes;
     long sleep_violations; /* PRESCALE written while not in SLEEP */
@@ -74,6 +90,19 @@ typedef struct {
 } pca_t;
 
 static pca_t pca;
+
+/* Power-on register state of a PCA9685 (datasheet): asleep, ALLCALL, totem pole, 200 Hz, every output off. */
+static void pca_power_on(void)
+{
+    memset(pca.reg, 0, sizeof pca.reg);
+    pca.reg[0x00] = 0x11;   /* SLEEP | ALLCALL */
+    pca.reg[0x01] = 0x04;   /* OUTDRV */
+    pca.reg[0xFE] = 0x1E;   /* 200 Hz */
+    for (int ch = 0; ch < 16; ch++) pca.reg[0x06 + 4 * ch + 3] = 0x10;  /* LEDn_OFF_H: full off */
+    pca.selected = 0;
+    pca.have_pointer = 0;
+    pca.led_writes = 0;
+}
 
 static uint64_t cycle_base;  /* cycles before the last MCU reset (simavr restarts its count at a reset) */
 static double now_ms(void) { return (double)(cycle_base + avr->cycle) * 1000.0 / (double)F_CPU_HZ; }
@@ -99,7 +128,7 @@ static void pca_end_transaction(void)
             if (pca.trace) fprintf(pca.trace, "%ld,%.3f,%d,%d\n", pca.bursts, t, ch, counts);
         }
         pca.bursts++;
-        if (pca.fail_after >= 0 && pca.bursts >= pca.fail_after) pca.failing = 1;
+        if (pca.fail_after >= 0 && pca.bursts == pca.fail_after) pca.failing = 1;
     }
     pca.selected = 0;
     pca.have_pointer = 0;
@@ -121,6 +150,14 @@ static void pca_write_byte(uint8_t v)
         else pca.reg[r] = v;
     } else if (r == 0x00) {
         pca.reg[r] = v & ~0x80;  /* RESTART reads back as 0 after being written 1 */
+    } else if (r >= 0xFA && r <= 0xFD) {
+        /* ALL_LED_ON_L .. ALL_LED_OFF_H load that register of every channel (and read back as 0) */
+        for (int ch = 0; ch < 16; ch++) {
+            pca.reg[0x06 + 4 * ch + (r - 0xFA)] = v;
+            pca.led_touched[ch] = 1;
+        }
+        pca.led_writes++;
+        if (r == 0xFD && (v & 0x10)) pca.all_led_off_writes++;
     } else {
         pca.reg[r] = v;
     }
@@ -148,6 +185,8 @@ static void pca_twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
         if ((m.u.twi.addr >> 1) == pca.addr7) {
             if (pca.failing) {
                 pca.nacks++;
+                pca.fail_transactions++;
+                if (pca.fail_for >= 0 && pca.fail_transactions >= pca.fail_for) pca.failing = 0;
                 return;  /* no ACK: the master sees a NACK */
             }
             pca.selected = (m.u.twi.addr & 1) ? 2 : 1;
@@ -160,9 +199,12 @@ static void pca_twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
         pca_write_byte(m.u.twi.data);
         pca_reply_ack(1);
     } else if (pca.selected == 2 && (m.u.twi.msg & TWI_COND_READ)) {
-        avr_raise_irq(pca.irq + TWI_IRQ_INPUT,
-                      avr_twi_irq_msg(TWI_COND_READ, pca.addr7 << 1, pca.reg[pca.ptr]));
-        if (pca.reg[0x00] & 0x20) pca.ptr++;
+        uint8_t v = (pca.ptr >= 0xFA && pca.ptr <= 0xFD) ? 0 : pca.reg[pca.ptr];
+        avr_raise_irq(pca.irq + TWI_IRQ_INPUT, avr_twi_irq_msg(TWI_COND_READ, pca.addr7 << 1, v));
+        if (pca.reg[0x00] & 0x20) {
+            if (pca.ptr == 0x45) pca.ptr = 0x00;
+            else pca.ptr++;
+        }
     }
 }
 
@@ -208,7 +250,7 @@ static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param)
     if (curlen < LINE_MAX_LEN - 1) cur[curlen++] = (char)c;
 }
 
-typedef struct { double at_ms; char text[64]; size_t pos; int armed; } send_t;
+typedef struct { double at_ms; char text[256]; size_t pos; int armed; } send_t;
 static send_t sends[MAX_SENDS];
 static int nsends;
 static int uart_xoff;
@@ -311,24 +353,113 @@ static int open_pty(void)
 }
 
 static double reset_at[MAX_RESETS];
+static int reset_power[MAX_RESETS];  /* 1: a power cycle */
 static int nresets;
+/* every reset that happened, for the summary: time and kind (reset, power, watchdog) */
+static double reset_log_t[MAX_RESETS * 2];
+static const char *reset_log_kind[MAX_RESETS * 2];
+static int nreset_log;
+
+static void log_reset(const char *kind)
+{
+    if (nreset_log < MAX_RESETS * 2) {
+        reset_log_t[nreset_log] = now_ms();
+        reset_log_kind[nreset_log++] = kind;
+    }
+}
+
+/* pins: presses (low then high again) and one watched pin */
+typedef struct { double at_ms; int pin; int level; int done; } pin_event_t;
+static pin_event_t pin_events[MAX_PINS * 2];
+static int npin_events;
+static int watch_pin = -1;
+typedef struct { double t_ms; int level; } pin_change_t;
+static pin_change_t pin_changes[MAX_PIN_CHANGES];
+static int npin_changes;
+
+/* Arduino pin -> (port letter, bit) on the UNO */
+static void pin_port(int pin, char *port, int *bit)
+{
+    if (pin < 8) { *port = 'D'; *bit = pin; }
+    else if (pin < 14) { *port = 'B'; *bit = pin - 8; }
+    else { *port = 'C'; *bit = pin - 14; }
+}
+
+static avr_irq_t *pin_irq(int pin)
+{
+    char port; int bit;
+    pin_port(pin, &port, &bit);
+    return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
+}
+
+static void pin_watch_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)param;
+    if (npin_changes < MAX_PIN_CHANGES &&
+        (npin_changes == 0 || pin_changes[npin_changes - 1].level != (int)(value & 1))) {
+        pin_changes[npin_changes].t_ms = now_ms();
+        pin_changes[npin_changes].level = (int)(value & 1);
+        npin_changes++;
+    }
+}
+
+static avr_cycle_count_t pin_timer(struct avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a; (void)when;
+    pin_event_t *e = (pin_event_t *)param;
+    e->done = 1;
+    avr_raise_irq(pin_irq(e->pin), e->level);
+    return 0;
+}
+
+/* (re)arms the pin events still to come (a reset drops simavr's timers) */
+static void schedule_pins(void)
+{
+    for (int i = 0; i < npin_events; i++) {
+        if (pin_events[i].done) continue;
+        double rel = pin_events[i].at_ms - now_ms();
+        avr_cycle_count_t at = rel > 0 ? (avr_cycle_count_t)(rel * (F_CPU_HZ / 1000)) : 1;
+        avr_cycle_timer_register(avr, at < 1 ? 1 : at, pin_timer, &pin_events[i]);
+    }
+}
+
+/* What Optiboot does before it starts the sketch: MCUSR cleared (it reads and clears it), watchdog off. */
+static void optiboot(void)
+{
+    avr->data[MCUSR_ADDR] = 0;
+    avr->data[WDTCSR_ADDR] = 0;
+}
 
 static int next_reset;
 
 static void uart_setup(void);
 static void schedule_sends(void);
 
-/* The reset pin: registers and I/O reset, SRAM (.noinit) and EEPROM kept, timers cleared; called from the
-   run loop, never from inside a simavr callback. */
-static void do_reset(void)
+/* After simavr has reset the MCU (here or by its watchdog): what survives, and the timers again. */
+static void after_reset(void)
 {
-    uint64_t before = avr->cycle;
-    avr_reset(avr);
-    cycle_base += before - avr->cycle;
+    optiboot();
     resets_done++;
     uart_setup();
     schedule_sends();
+    schedule_pins();
     if (pty_fd >= 0) avr_cycle_timer_register(avr, F_CPU_HZ / 11520, pty_timer, NULL);
+}
+
+/* The reset pin: registers and I/O reset, SRAM (.noinit), EEPROM and the PCA9685 kept, timers cleared; a power
+   cycle also clears the SRAM and starts the PCA9685 over. Called from the run loop, never from inside a simavr
+   callback. */
+static void do_reset(int power)
+{
+    log_reset(power ? "power" : "reset");
+    if (power) {
+        pca_power_on();
+        memset(avr->data + 0x100, 0, avr->ramend + 1 - 0x100);
+    }
+    uint64_t before = avr->cycle;
+    avr_reset(avr);
+    cycle_base += before - avr->cycle;
+    after_reset();
 }
 
 static void eeprom_io(const char *path, int save)
@@ -400,8 +531,9 @@ static void json_str(FILE *f, const char *s)
 static void usage(void)
 {
     fprintf(stderr, "usage: gw_sim FIRMWARE.elf [--trace F] [--log F] [--summary F] [--limit-ms MS] "
-                    "[--send MS:TEXT]... [--addr A] [--fail-after N] [--millis-start V] [--end-on-line TEXT] "
-                    "[--reset-at MS]... [--eeprom FILE] [--pty] [--realtime F]\n");
+                    "[--send MS:TEXT]... [--addr A] [--fail-after N [--fail-for K]] [--millis-start V] "
+                    "[--end-on-line TEXT] [--reset-at MS]... [--power-cycle-at MS]... [--pin-low MS:PIN:DUR]... "
+                    "[--watch-pin PIN] [--eeprom FILE] [--pty] [--realtime F]\n");
     exit(2);
 }
 
@@ -413,9 +545,8 @@ int main(int argc, char **argv)
     memset(&pca, 0, sizeof pca);
     pca.addr7 = 0x40;
     pca.fail_after = -1;
-    pca.reg[0x00] = 0x11;   /* power-on state: SLEEP | ALLCALL */
-    pca.reg[0x01] = 0x04;   /* OUTDRV */
-    pca.reg[0xFE] = 0x1E;   /* 200 Hz */
+    pca.fail_for = -1;
+    pca_power_on();
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -430,9 +561,24 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--eeprom") && v) { eeprom_path = v; i++; }
         else if (!strcmp(a, "--pty")) { use_pty = 1; }
         else if (!strcmp(a, "--realtime") && v) { realtime = atof(v); i++; }
-        else if (!strcmp(a, "--reset-at") && v) {
+        else if ((!strcmp(a, "--reset-at") || !strcmp(a, "--power-cycle-at")) && v) {
             if (nresets >= MAX_RESETS) usage();
+            reset_power[nresets] = a[2] == 'p';
             reset_at[nresets++] = atof(v);
+            i++;
+        }
+        else if (!strcmp(a, "--fail-for") && v) { pca.fail_for = atol(v); i++; }
+        else if (!strcmp(a, "--pin-low") && v) {
+            double at, dur; int pin;
+            if (sscanf(v, "%lf:%d:%lf", &at, &pin, &dur) != 3 || pin < 0 || pin > 19 || npin_events + 2 > 2 * MAX_PINS)
+                usage();
+            pin_events[npin_events++] = (pin_event_t){at, pin, 0, 0};
+            pin_events[npin_events++] = (pin_event_t){at + dur, pin, 1, 0};
+            i++;
+        }
+        else if (!strcmp(a, "--watch-pin") && v) {
+            watch_pin = atoi(v);
+            if (watch_pin < 0 || watch_pin > 19) usage();
             i++;
         }
         else if (!strcmp(a, "--send") && v) {
@@ -493,11 +639,15 @@ int main(int argc, char **argv)
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), uart_xon_hook, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart_xoff_hook, NULL);
     schedule_sends();
+    schedule_pins();
+    if (watch_pin >= 0) avr_irq_register_notify(pin_irq(watch_pin), pin_watch_hook, NULL);
+    optiboot();
 
     if (eeprom_path) eeprom_io(eeprom_path, 0);
     for (int i = 1; i < nresets; i++)  /* in time order */
         for (int j = i; j > 0 && reset_at[j] < reset_at[j - 1]; j--) {
             double t = reset_at[j]; reset_at[j] = reset_at[j - 1]; reset_at[j - 1] = t;
+            int k = reset_power[j]; reset_power[j] = reset_power[j - 1]; reset_power[j - 1] = k;
         }
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
@@ -515,11 +665,16 @@ int main(int argc, char **argv)
     uint64_t reset_cycle = nresets ? (uint64_t)(reset_at[0] * (F_CPU_HZ / 1000)) : UINT64_MAX;
     while (1) {
         state = avr_run(avr);
+        if (avr->pc == avr->reset_pc && state == cpu_Running && avr->cycle > 0) {
+            /* simavr's watchdog has just reset the MCU (inside avr_run) */
+            log_reset("watchdog");
+            after_reset();
+        }
         if (state == cpu_Done || state == cpu_Crashed) break;
         if (cycle_base + avr->cycle >= limit) break;
         if (next_reset < nresets && cycle_base + avr->cycle >= reset_cycle) {
+            do_reset(reset_power[next_reset]);
             next_reset++;
-            do_reset();
             reset_cycle = next_reset < nresets ? (uint64_t)(reset_at[next_reset] * (F_CPU_HZ / 1000)) : UINT64_MAX;
         }
         if (end_at_ms >= 0 && now_ms() >= end_at_ms) { state = cpu_Done; break; }
@@ -549,9 +704,18 @@ int main(int argc, char **argv)
         fprintf(s, "  \"speed_vs_real_time\": %.2f,\n", wall_s > 0 ? sim_ms / 1000.0 / wall_s : 0.0);
         fprintf(s, "  \"pca9685\": {\"addr\": %d, \"mode1\": %d, \"mode2\": %d, \"prescale\": %d, "
                    "\"prescale_writes\": %ld, \"prescale_ignored\": %ld, \"bursts\": %ld, "
-                   "\"transactions\": %ld, \"nacks\": %ld},\n",
+                   "\"transactions\": %ld, \"nacks\": %ld, \"fail_transactions\": %ld, "
+                   "\"all_led_off_writes\": %ld},\n",
                 pca.addr7, pca.reg[0], pca.reg[1], pca.reg[0xFE], pca.prescale_writes,
-                pca.sleep_violations, pca.bursts, pca.transactions, pca.nacks);
+                pca.sleep_violations, pca.bursts, pca.transactions, pca.nacks, pca.fail_transactions,
+                pca.all_led_off_writes);
+        fprintf(s, "  \"reset_log\": [");
+        for (int i = 0; i < nreset_log; i++)
+            fprintf(s, "%s{\"t_ms\": %.3f, \"kind\": \"%s\"}", i ? ", " : "", reset_log_t[i], reset_log_kind[i]);
+        fprintf(s, "],\n  \"pin_changes\": [");
+        for (int i = 0; i < npin_changes; i++)
+            fprintf(s, "%s{\"t_ms\": %.3f, \"level\": %d}", i ? ", " : "", pin_changes[i].t_ms, pin_changes[i].level);
+        fprintf(s, "],\n");
         fprintf(s, "  \"uart_bytes\": %ld,\n  \"resets\": %ld,\n  \"lines\": [", uart_bytes, resets_done);
         for (int i = 0; i < nlines; i++) {
             fprintf(s, "%s\n    {\"t_ms\": %.3f, \"text\": ", i ? "," : "", lines[i].t_ms);

@@ -45,6 +45,8 @@ class RunResult:
     cell_mm: float = 455.0
     per_call: PerCall | None = None  # the profile's measured per-call figures, if calibrated
     end_point: dict | None = None  # predicted end-point error of the plan (needs per_call)
+    gait_set: str = "standard"  # the profile's gait set the plan's durations are of
+    gait_set: str = "standard"
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:
@@ -144,7 +146,7 @@ def read_profile(cfg: RunConfig) -> tuple[object, Path, bytes]:
     from gridwalk.robot import DEFAULT_PROFILE, load_profile
 
     path = Path(cfg.profile) if cfg.profile else Path(DEFAULT_PROFILE)
-    profile = load_profile(str(path))
+    profile = load_profile(str(path)).with_gait_set(cfg.gait_set)
     return profile, path, path.read_bytes()
 
 
@@ -170,7 +172,7 @@ def compute(cfg: RunConfig, on_attempt=None, rows=None, inputs: Inputs | None = 
         end_point = end_point_error(plans[cfg.motion], learned.route.cells, rc.per_call, rc.cell_mm, cfg.heading)
     return RunResult(cfg, grid, learned, plans[cfg.motion], {p: gait_duration_s(profile, p) for p in PRIMITIVES},
                      estimates, profile_path, inputs.profile_bytes, rc.forward_multiplier, rc.turn_calls, q_opt, rc.counts, rc.cell_mm,
-                     rc.per_call, end_point)
+                     rc.per_call, end_point, profile.gait_set)
 
 
 def per_call_figures(profile) -> PerCall | None:
@@ -225,6 +227,7 @@ def plan_json(res: RunResult) -> dict:
                           "problem": a.problem} for a in learned.attempts],
             "exact": exact,
         },
+        "gait_set": res.gait_set,
         "motion_mode": res.cfg.motion,
         "heading": res.cfg.heading,
         "forward_multiplier": res.forward_multiplier,

@@ -106,7 +106,7 @@ def test_the_page_embeds_every_picture_and_holds_the_tables(paper_run):
     assert [r[3] for r in route] == [f"({x}, {y})" for x, y in plan["coords"][1:]]
     assert [(r[1], int(r[2])) for r in page.tables["plan"]] == [(s["primitive"], s["count"]) for s in plan["motion"]]
     text = (paper_run / "report" / "report.html").read_text()
-    for key in ("342.9 s", "418.5 s", "500", "4 × 4", "forward_multiplier"):
+    for key in ("461.9 s", "589.1 s", "500", "4 × 4", "forward_multiplier"):
         assert key in text, key
 
 
@@ -125,7 +125,7 @@ def test_the_summary_table_names_the_route_cells_time_and_files(tmp_path, capsys
     out = capsys.readouterr().out
     rows = {line.split()[0]: line for line in out.splitlines() if line and not line.startswith(" ")}
     assert "Down Down Right Down Right Right" in rows["route"] and "(0,3) (0,2)" in rows["cells"]
-    assert "heading mode 342.9 s" in rows["robot"] and "paper mode 418.5 s" in rows["robot"]
+    assert "heading mode 461.9 s" in rows["robot"] and "paper mode 589.1 s" in rows["robot"]
     assert "plan.json" in rows["files"] and "report/" not in rows["files"]
 
 

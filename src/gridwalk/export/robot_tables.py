@@ -18,7 +18,7 @@ from gridwalk.export.cescape import c_escape
 from gridwalk.export.cgen import c_array as _arr
 from gridwalk.export.cgen import c_file
 from gridwalk.export.cgen import c_float as _f
-from gridwalk.robot.gaits import GAIT_NAMES, all_gaits
+from gridwalk.robot.gaits import FEET_STEPS_PER_MM, GAIT_NAMES, all_gaits
 from gridwalk.robot.kinematics import REASONS, servo_deg_to_counts, solve
 from gridwalk.robot.poses import gait_poses
 from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, N_JOINTS, RobotProfile
@@ -35,11 +35,12 @@ Conventions (docs/interfaces.md). Legs 0 left-front, 1 left-rear, 2 right-front,
 j = 3*leg + joint, joint 0 alpha (hip pitch), 1 beta (knee), 2 gamma (hip roll). Feet offsets are mm from the
 neutral stance in the body frame: x forward, y left, z up (z > 0 lifts the foot). Angles in rad unless _DEG.
 
-IK (the paper's equations; per leg, offsets dx, dy, dz):
-  psi   = atanf((GW_TOE_OUT_MM + dy) / (GW_HEIGHT0_MM - dz))   left legs  (gw_leg_is_left[leg] = 1)
-        = atanf((GW_TOE_OUT_MM - dy) / (GW_HEIGHT0_MM - dz))   right legs
+IK (GW_IK_EXACT 0: the paper's equations, 1: the exact linkage; per leg, offsets dx, dy, dz):
+  lat   = GW_TOE_OUT_MM + dy (left legs, gw_leg_is_left[leg] = 1),  GW_TOE_OUT_MM - dy (right legs)
+  psi   = atanf(lat / (GW_HEIGHT0_MM - dz))
   gamma = psi - GW_GAMMA0_RAD (left),  GW_GAMMA0_RAD - psi (right)
-  A     = GW_L0_MM - dz / cosf(psi);   L = sqrtf(A*A + dx*dx)
+  A     = GW_L0_MM - dz / cosf(psi)  (paper)  or  sqrtf(lat^2 + (GW_HEIGHT0_MM - dz)^2) - GW_HIP_OFFSET_MM
+  L     = sqrtf(A*A + dx*dx)
   beta  = 2 acosf(L / (2 GW_SEGMENT_MM))
   alpha = beta/2 - asinf(dx / L) (front legs, gw_leg_is_front[leg] = 1),  beta/2 + asinf(dx / L) (rear)
   Refuse (never clamp) when GW_HEIGHT0_MM - dz <= 0, A <= 0, L > GW_LEG_LENGTH_MAX_MM, or a servo leaves
@@ -48,9 +49,13 @@ Servo degrees of joint j: deg = gw_servo_neutral_deg[j] + gw_servo_sign[j] * (th
   + gw_servo_trim_deg[j], theta0 = (GW_ALPHA0_DEG, GW_BETA0_DEG, 0); joint j drives PCA9685 output
   gw_servo_channel[j]; counts = floor(GW_PWM_COUNT_0DEG + (GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG) * deg / 180
   + 0.5) (Python computes in double: allow 1 count and 0.01 deg when comparing float results).
-Gaits: gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
+Servo speed: no servo may turn faster than GW_SPEED_LIMIT_DEG_S over a move (the tables keep to it; the
+  firmware's mover lengthens any move that would not, to whole ticks).
+Gaits (gait set GW_GAIT_SET): gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
   gw_gait_first[g] .. gw_gait_first[g] + gw_gait_moves[g] - 1 of gw_move_feet / gw_move_ms; one call lasts
-  gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[m][row][leg] (row 0 x, 1 y, 2 z; mm offsets) in
+  gw_gait_ms[g] ms. Move m takes the feet to gw_move_feet[gw_move_row[m]][row][leg] * GW_FEET_UNIT_MM (row 0 x,
+  1 y, 2 z; mm offsets, stored as int16 steps of 1/64 mm, exact in float; a target repeated by several moves is
+  stored once) in
   gw_move_ms[m] ms: n = max(1, (2 * ms + GW_TICK_MS) / (2 * GW_TICK_MS)) ticks (integer division), tick
   k = 1..n writes prev + (next - prev) * k / n at t0 + k * ms / n, where next are the servo degrees of the
   move's IK and prev the pose reached; after the move the pose reached is next. Every gait starts and ends
@@ -71,6 +76,8 @@ def header_text(profile: RobotProfile) -> str:
     first = np.cumsum([0] + [len(table[n].ms) for n in names])[:-1]
     out = []
     out.append(f'#define GW_PROFILE_NAME {c_escape(profile.name, "string")}')
+    out.append(f'#define GW_GAIT_SET {c_escape(profile.gait_set, "string")}')
+    out.append(f"#define GW_IK_EXACT {1 if profile.ik == 'exact' else 0}")
     out.append("#define GW_N_LEGS 4")
     out.append(f"#define GW_N_JOINTS {N_JOINTS}")
     out.append("")
@@ -101,6 +108,10 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"#define GW_PWM_COUNT_0DEG {pwm.count_0deg}")
     out.append(f"#define GW_PWM_COUNT_180DEG {pwm.count_180deg}")
     out.append(f"#define GW_TICK_MS {gp.tick_ms}")
+    out.append(f"#define GW_SPEED_LIMIT_DEG_S {_f(s.speed_limit_deg_s)} /* derated servo speed limit, deg/s */")
+    board = profile.board
+    out.append(f"#define GW_STOP_BUTTON_PIN {board.stop_button_pin if board else -1} /* -1: none */")
+    out.append(f"#define GW_OE_PIN {board.oe_pin if board else -1} /* PCA9685 /OE, -1: not wired */")
     out.append("")
     out.append("/* Gait codes: the primitive codes (GW_PRIM_*, in the preamble), then the neutral stand. */")
     out.append(f"#define GW_GAIT_STAND {names.index('stand')}")
@@ -112,13 +123,33 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"static const uint32_t gw_gait_ms[GW_GAIT_COUNT] GW_PROGMEM = "
                f"{_arr([table[n].duration_ms for n in names], lambda v: f'{v}UL')};")
     out.append(f"static const uint16_t gw_move_ms[GW_MOVE_COUNT] GW_PROGMEM = {_arr(ms, str)};")
-    out.append("static const float gw_move_feet[GW_MOVE_COUNT][3][4] GW_PROGMEM = {")
+    steps = FEET_STEPS_PER_MM
+    out.append(f"#define GW_FEET_UNIT_MM {_f(1.0 / steps)} /* gw_move_feet holds steps of 1/{steps} mm */")
+    # Each distinct feet target is stored once (a touchdown hold repeats its lower's, every gait ends in
+    # neutral): gw_move_row[m] is the row of move m.
+    rows_of: dict[bytes, int] = {}
+    rows: list[tuple[np.ndarray, str]] = []
+    row_of_move = []
     m = 0
     for n in names:
         for label, f in zip(table[n].labels, table[n].feet):
-            rows = ", ".join(_arr(row, _f) for row in f)
-            out.append(f"    {{{rows}}}, /* {m}: {n} {label} */")
+            k = np.rint(np.asarray(f) * steps)
+            if not (np.array_equal(k / steps, f) and np.abs(k).max() <= 32767):
+                raise ValueError(f"gait {n} move {m}: feet not in int16 steps of 1/{steps} mm")  # a bug of ours
+            key = k.astype(np.int16).tobytes()
+            if key not in rows_of:
+                rows_of[key] = len(rows)
+                rows.append((k, f"{m}: {n} {label}"))
+            row_of_move.append(rows_of[key])
             m += 1
+    if len(rows) > 255:
+        raise ValueError(f"{len(rows)} distinct feet targets: gw_move_row holds at most 255")
+    out.append(f"#define GW_FEET_ROWS {len(rows)}")
+    out.append(f"static const uint8_t gw_move_row[GW_MOVE_COUNT] GW_PROGMEM = {_arr(row_of_move, str)};")
+    out.append("static const int16_t gw_move_feet[GW_FEET_ROWS][3][4] GW_PROGMEM = {")
+    for k, what in rows:
+        text = ", ".join(_arr(row, lambda v: str(int(v))) for row in k)
+        out.append(f"    {{{text}}}, /* first of move {what} */")
     out.append("};")
     out.append("")
     out.append("/* Gait names, indexed by gait code. */")
@@ -270,9 +301,12 @@ def profile_summary(profile: RobotProfile) -> dict:
         "geometry": {**asdict(g), "L0_mm": g.L0_mm, "gamma0_deg": math.degrees(g.gamma0_rad),
                      "height0_mm": g.height0_mm, "body_radius_mm": g.body_radius_mm,
                      "phi0_deg": math.degrees(g.phi0_rad)},
-        "servos": {k: list(v) for k, v in asdict(profile.servos).items()},
+        "ik": profile.ik,
+        "servos": {**{k: list(v) if isinstance(v, tuple) else v for k, v in asdict(profile.servos).items()},
+                   "speed_limit_deg_s": profile.servos.speed_limit_deg_s},
         "pwm": asdict(profile.pwm),
-        "gait": asdict(profile.gait),
+        "gait_set": profile.gait_set,
+        "gait": {k: v for k, v in asdict(profile.gait).items() if v is not None},
         "gait_duration_s": {n: all_gaits(profile)[n].duration_s for n in GAIT_NAMES},
         "turn_calls_per_90": {"left": profile.turn_calls_per_90[0], "right": profile.turn_calls_per_90[1]},
         "forward_multiplier": profile.forward_multiplier,
