@@ -247,3 +247,35 @@ def test_real_trials_are_drawn_as_fig6_and_kept_for_redraws(paper_copy, tmp_path
     err = capsys.readouterr().err
     assert err.startswith("error: trials") and "line 2" in err and err.count("\n") == 1
     assert {p.name: p.read_bytes() for p in report.iterdir()} == before
+
+
+def test_drawing_on_both_cores_gives_the_same_pictures(paper_run):
+    # In a fresh process, as the report's helper does it: forking this test process (with its threads) is not.
+    code = ("import sys; from gridwalk.report import data; from gridwalk.report.build import _draw; "
+            "run = data.load(sys.argv[1]); names = ['grid', 'training', 'plan']; "
+            "print(_draw(run, names, fork=True) == _draw(run, names, fork=False))")
+    out = subprocess.run([sys.executable, "-c", code, str(paper_run)], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True"
+
+
+def test_a_report_folder_gridwalk_did_not_write_is_kept_unless_forced(paper_copy, capsys):
+    import shutil
+
+    shutil.rmtree(paper_copy / "report")
+    (paper_copy / "report").mkdir()
+    (paper_copy / "report" / "notes.txt").write_text("mine")
+    assert main(["report", str(paper_copy)]) == 2
+    assert "not replaced" in capsys.readouterr().err
+    assert (paper_copy / "report" / "notes.txt").read_text() == "mine"
+    assert main(["report", str(paper_copy), "--force", "--quiet"]) == 0
+    assert not (paper_copy / "report" / "notes.txt").exists() and (paper_copy / "report" / "grid.png").is_file()
+
+
+def test_batch_draws_reports_only_when_asked(tmp_path):
+    (tmp_path / "paper.txt").write_text("\n".join(PAPER) + "\n")
+    (tmp_path / "small.txt").write_text("SFF\nFHF\nFFG\n")
+    maps = [str(tmp_path / "paper.txt"), str(tmp_path / "small.txt")]
+    assert main(["batch", *maps, "--out", str(tmp_path / "plain"), "--quiet"]) == 0
+    assert not any((tmp_path / "plain" / m / "report").exists() for m in ("paper", "small"))
+    assert main(["batch", *maps, "--out", str(tmp_path / "drawn"), "--report", "--quiet"]) == 0
+    assert all((tmp_path / "drawn" / m / "report" / "report.html").is_file() for m in ("paper", "small"))
