@@ -94,6 +94,7 @@ def test_sweep_cross_product(tmp_path, monkeypatch):
     (["--sweep", "seed=0..2", "--sweep", "alpha=0.5,7"], "alpha"),
     (["--jobs", "0"], "--jobs"),
     (["--backend", "dask"], "invalid choice"),
+    (["--address", "auto"], "--address goes with --backend ray"),
 ])
 def test_bad_batch_flags_are_one_line_errors_and_write_nothing(tmp_path, monkeypatch, capsys, flags, msg):
     monkeypatch.chdir(tmp_path)

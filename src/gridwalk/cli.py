@@ -151,6 +151,8 @@ def cmd_batch(args) -> int:
     table = read_toml(args.config, f"config {args.config}").get("sweep") if args.config else None
     sweeps = batch.parse_sweeps(args.sweep, table)
     jobs = batch.default_jobs() if args.jobs is None else _positive("--jobs", args.jobs)
+    if args.address is not None and args.backend != "ray":
+        raise UserError("--address goes with --backend ray (the cluster to run on)")
     out = Path(base.out or "runs/batch")
     inputs = (*args.maps, base.profile, args.config)
     check_out_dir(str(out), force=args.force, inputs=inputs, kind="batch")
