@@ -1,6 +1,8 @@
 # gridwalk firmware: a plain Makefile for the Arduino UNO (the board of toolchain.mk).
 #
-#   make [PLAN_DIR=DIR_WITH_dataArray.h] [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=3000]
+#   make [PLAN_DIR=DIR_WITH_dataArray.h] [PROFILE_DIR=DIR_WITH_gw_profile.h] [BUILD=build] [START_DELAY_MS=ms]
+#        (without START_DELAY_MS the sketch's gw_config.h decides, as in the Arduino IDE; EXTRA_DEFS=-D...
+#        adds defines, e.g. the tests' -DGW_TEST_HANG)
 #   make size        flash and SRAM use of the built ELF
 #   make host        the motion core built with the host g++ (build/host/gw_host)
 #   make link-host   the link frames and EEPROM store with the host g++ (build/host/gw_link_host)
@@ -19,7 +21,8 @@ PYTHON         ?= $(firstword $(wildcard $(abspath ..)/.venv/bin/python) python3
 PLAN_DIR       ?= $(BUILD)/plan
 PROFILE        ?=
 PROFILE_DIR    ?= $(BUILD)/profile
-START_DELAY_MS ?= 3000
+START_DELAY_MS ?=
+EXTRA_DEFS     ?=
 PORT           ?= /dev/ttyACM0
 
 CC      = avr-gcc
@@ -44,7 +47,8 @@ LDFLAGS := -Os -g -flto -fuse-linker-plugin -Wl,--gc-sections -mmcu=$(MCU)
 
 SK_SRCS := $(wildcard $(SKDIR)/*.cpp)
 SK_HDRS := $(wildcard $(SKDIR)/*.h)
-SK_FLAGS = $(CXXFLAGS) $(WARN) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) -DGW_START_DELAY_MS=$(START_DELAY_MS)
+SK_FLAGS = $(CXXFLAGS) $(WARN) -I$(abspath $(PLAN_DIR)) -I$(abspath $(PROFILE_DIR)) \
+           $(if $(START_DELAY_MS),-DGW_START_DELAY_MS=$(START_DELAY_MS)) $(EXTRA_DEFS)
 
 CORE_C   := $(wildcard $(CORE)/*.c)
 CORE_CPP := $(wildcard $(CORE)/*.cpp)

@@ -27,14 +27,20 @@ static inline float gwr_max_deg(uint8_t j) { return GW_READ_F32(&gw_servo_max_de
 #ifndef GW_PCA9685_PRESCALE
 #error "gw_profile.h has no GW_PCA9685_PRESCALE: regenerate it (gridwalk firmware build, or gridwalk robot export)"
 #endif
+// The prescale is computed and checked as a whole in Python (RobotProfile.pwm.prescale); here only its range.
+static_assert(GW_PCA9685_PRESCALE >= 3 && GW_PCA9685_PRESCALE <= 255, "gw_profile.h: PCA9685 prescale outside 3..255");
+#ifndef GW_SPEED_LIMIT_DEG_S
+#error "gw_profile.h has no GW_SPEED_LIMIT_DEG_S: regenerate it (gridwalk firmware build, or gridwalk robot export)"
+#endif
 
 // --- gaits: codes 0..GW_PRIM_COUNT-1 are the primitives, GW_GAIT_STAND the neutral stand ---
 static_assert(GW_GAIT_STAND == GW_PRIM_COUNT, "gw_profile.h: the stand gait must follow the primitives");
 static inline uint8_t gwr_gait_moves(uint8_t g) { return g < GW_GAIT_COUNT ? (uint8_t)GW_READ_U16(&gw_gait_moves[g]) : 0; }
 static inline uint16_t gwr_gait_move(uint8_t g, uint8_t m, float off[3][4]) {
   const uint16_t i = (uint16_t)(GW_READ_U16(&gw_gait_first[g]) + m);
+  const uint8_t row = GW_READ_U8(&gw_move_row[i]);
   for (uint8_t r = 0; r < 3; r++)
-    for (uint8_t l = 0; l < 4; l++) off[r][l] = GW_READ_F32(&gw_move_feet[i][r][l]);
+    for (uint8_t l = 0; l < 4; l++) off[r][l] = (float)(int16_t)GW_READ_U16((const uint16_t *)&gw_move_feet[row][r][l]) * GW_FEET_UNIT_MM;
   return GW_READ_U16(&gw_move_ms[i]);
 }
 

@@ -12,6 +12,11 @@ A value may be plain (`segment_mm = 50.0`) or carry where it comes from and what
 outside its own range is refused. `RobotProfile.about("pwm.oscillator_hz")` gives the source and range, and
 `profile_toml` writes a document back with them, so a tool that rewrites a profile keeps them.
 
+Gaits come in named sets (`[gait]` is the default set, `[gait.sets.NAME]` variants overriding some of its
+fields): a set with `servo_limits` is what a robot may run, one without (the authors' `paper` timing) is for
+comparison. `RobotProfile.with_gait_set(name)` selects one; `ik` ("paper" | "exact") says which IK drives the
+servos. `[servos].max_speed_deg_s * load_derating` is the speed limit every gait, the firmware and the twin keep.
+
 Files carry `schema = N`. Older schemas are migrated on reading (`MIGRATIONS`, one function per version step),
 with a `ProfileNote` warning that says what was filled in; unknown fields are refused with the field named.
 """
@@ -30,7 +35,7 @@ from typing import Any, Callable
 from gridwalk.errors import Note, UserError
 from gridwalk.files import read_toml
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 N_LEGS = 4
 N_JOINTS = 12
@@ -104,6 +109,13 @@ class Servos:
     trim_deg: tuple[float, ...]
     min_deg: tuple[float, ...]
     max_deg: tuple[float, ...]
+    max_speed_deg_s: float = 600.0  # no-load speed at the supply voltage (datasheet)
+    load_derating: float = 1.0  # fraction of the no-load speed a servo keeps under the robot's load
+
+    @property
+    def speed_limit_deg_s(self) -> float:
+        """The derated speed every gait, the firmware's rate limiter and the twin keep to (deg/s)."""
+        return self.max_speed_deg_s * self.load_derating
 
 
 @dataclass(frozen=True)
@@ -121,8 +133,15 @@ class Pwm:
         return math.floor(self.oscillator_hz / (4096.0 * self.frequency_hz) + 0.5) - 1
 
 
+IK_KINDS = ("paper", "exact")
+
+
 @dataclass(frozen=True)
 class GaitParams:
+    """One named gait set: the shape and timing of every gait. A `servo_limits` set is what a robot may run
+    (moves lengthened to the servo speed limit, every target inside the exact linkage's reach); a set without
+    it (the authors' `paper` timing) is for comparison only, and `firmware build` refuses it."""
+
     step_length_mm: float
     lift_height_mm: float
     lean_mm: float
@@ -130,6 +149,30 @@ class GaitParams:
     body_move_ms: int
     foot_sub_move_ms: int
     tick_ms: int
+    name: str = "standard"
+    ik: str = "paper"  # which IK turns feet targets into servo angles: "paper" or "exact"
+    turn_lean_mm: float | None = None  # lean of the turn gaits (None: lean_mm)
+    touchdown_hold_ms: int = 0  # after each "lower", hold the pose this long: the foot lands before the next lifts
+    servo_limits: bool = False
+    about: str = ""
+    # Calibration measured with this set, where it differs from the profile's [calibration] (left, right).
+    turn_calls_per_90: tuple[int, int] | None = None
+    forward_multiplier: int | None = None
+
+    @property
+    def turn_lean(self) -> float:
+        return self.lean_mm if self.turn_lean_mm is None else self.turn_lean_mm
+
+
+# Arduino UNO pins a stop button or the shield's OE line may use: D2..D13 and A0..A3 (14..17). D0/D1 are the
+# serial line, A4/A5 (18, 19) the I2C bus.
+FREE_PINS = tuple(range(2, 18))
+
+
+@dataclass(frozen=True)
+class Board:
+    stop_button_pin: int = -1  # a push button from this pin to GND (internal pull-up) stops the robot; -1 none
+    oe_pin: int = -1  # pin wired to the PCA9685's /OE (active low); driven high on a bus failure; -1 not wired
 
 
 @dataclass(frozen=True)
@@ -165,6 +208,39 @@ class RobotProfile:
     provenance: tuple[tuple[str, Provenance], ...] = field(default=(), compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)  # what a schema migration filled in
     measured: Measured | None = None  # None: not calibrated on a floor (fixed call counts only)
+    gait_sets: tuple[GaitParams, ...] = ()  # every named set; the first is the profile's default
+    board: Board = Board()
+    # The [calibration] table's (turn calls, multiplier), which a gait set's own calibration figures override.
+    base_calibration: tuple = field(default=(), compare=False)
+
+    def __post_init__(self):
+        if not self.base_calibration:
+            object.__setattr__(self, "base_calibration", (self.turn_calls_per_90, self.forward_multiplier))
+
+    @property
+    def ik(self) -> str:
+        """The IK driving the servos: the selected gait set's (the profile's top-level `ik` unless it overrides)."""
+        return self.gait.ik
+
+    @property
+    def gait_set(self) -> str:
+        return self.gait.name
+
+    @property
+    def gait_set_names(self) -> tuple[str, ...]:
+        return tuple(g.name for g in self.gait_sets) or (self.gait.name,)
+
+    def with_gait_set(self, name: str | None) -> "RobotProfile":
+        """The same robot with another named gait set (None or "profile": the profile's default)."""
+        if name in (None, "profile"):
+            name = self.gait_set_names[0]
+        for g in self.gait_sets or (self.gait,):
+            if g.name == name:
+                turn, fm = self.base_calibration
+                return replace(self, gait=g, turn_calls_per_90=g.turn_calls_per_90 or turn,
+                               forward_multiplier=g.forward_multiplier or fm)
+        raise UserError(f"robot profile {self.source or self.name}: no gait set {name!r} "
+                        f"(known: {', '.join(self.gait_set_names)})")
 
     def about(self, key: str) -> Provenance | None:
         """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
@@ -173,8 +249,7 @@ class RobotProfile:
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
         trims = tuple(float(t) for t in trim_deg)
-        s = self.servos
-        servos = Servos(s.channel, s.sign, s.neutral_deg, trims, s.min_deg, s.max_deg)
+        servos = replace(self.servos, trim_deg=trims)
         _check_servos(servos, self.source or self.name)
         return replace(self, servos=servos)
 
@@ -217,6 +292,7 @@ class _Reader:
         v, source, rng = t["value"], t.get("source", ""), t.get("range")
         if not isinstance(source, str):
             raise self.fail(f"{key}.source", f"must be a string, got {source!r}")
+        _check_text(self, f"{key}.source", source)
         if rng is not None:
             if (not isinstance(rng, list) or len(rng) != 2
                     or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
@@ -250,6 +326,7 @@ class _Reader:
         v = self.raw(key, default)
         if not isinstance(v, str):
             raise self.fail(key, f"must be a string, got {v!r}")
+        _check_text(self, key, v)
         return v
 
     def vector(self, key: str, kind: type) -> tuple:
@@ -264,6 +341,21 @@ class _Reader:
             out.append(kind(x))
         return tuple(out)
 
+    def boolean(self, key: str, default=None) -> bool:
+        v = self.raw(key, default)
+        if not isinstance(v, bool):
+            raise self.fail(key, f"must be true or false, got {v!r}")
+        return v
+
+    def choice(self, key: str, options, default=None) -> str:
+        v = self.string(key, default)
+        if v not in options:
+            raise self.fail(key, f"must be one of {', '.join(map(repr, options))}, got {v!r}")
+        return v
+
+    def has(self, key: str) -> bool:
+        return key in self.t
+
     def sub(self, key: str) -> "_Reader":
         self.used.add(key)
         if key not in self.t:
@@ -277,6 +369,18 @@ class _Reader:
         extra = sorted(set(self.t) - self.used)
         if extra:
             raise self.fail(extra[0], "is not a known field (misspelt?)")
+
+
+TEXT_MAX = 2000  # characters of a profile's description or a value's source
+
+
+def _check_text(r: "_Reader", key: str, v: str) -> None:
+    """Profile text is shown on terminals and in reports: one line of printable characters (no terminal escape
+    sequences), of sane length."""
+    if len(v) > TEXT_MAX or not v.isprintable():
+        bad = next((c for c in v if not c.isprintable()), None)
+        why = f"holds the control character {bad!r}" if bad is not None else f"is longer than {TEXT_MAX} characters"
+        raise r.fail(key, f"must be one line of printable text; it {why}")
 
 
 def _huge_int(v) -> int | None:
@@ -339,7 +443,30 @@ def _from_1(doc: dict) -> list[str]:
     return notes
 
 
-MIGRATIONS: dict[int, Callable[[dict], list[str]]] = {1: _from_1}
+def _from_2(doc: dict) -> list[str]:
+    """Schema 3 adds the servo speed, the IK choice and named gait sets. A schema 2 file's gaits were never
+    checked against the servo speed or the exact linkage: they become a set that keeps its timing but is
+    marked `servo_limits = false`, so `firmware build` refuses it until its gaits are made servo-safe."""
+    notes = []
+    if "ik" not in doc:
+        doc["ik"] = "paper"
+        notes.append('ik = "paper" (the IK schema 2 files were written for)')
+    servos = doc.get("servos")
+    if isinstance(servos, dict):
+        for key, value, src in (("max_speed_deg_s", 600.0, "schema 2 default: MG90S datasheet, 4.8 V, no load"),
+                                ("load_derating", 0.7, "schema 2 default: the paper robot's derating")):
+            if key not in servos:
+                servos[key] = {"value": value, "source": src}
+                notes.append(f"[servos].{key} = {value:g} ({src})")
+    gait = doc.get("gait")
+    if isinstance(gait, dict) and "servo_limits" not in gait:
+        gait["servo_limits"] = False
+        notes.append("[gait].servo_limits = false (gaits not checked against the servo speed: firmware build "
+                     "refuses them; set it to true to have them lengthened)")
+    return notes
+
+
+MIGRATIONS: dict[int, Callable[[dict], list[str]]] = {1: _from_1, 2: _from_2}
 
 
 def migrate(data: dict, where: str = "<profile>") -> tuple[dict, list[str]]:
@@ -371,6 +498,7 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     if not NAME_RULE.fullmatch(name):
         raise top.fail("name", f"must be a letter then letters, digits, '_', '-' or '.', at most 64, got {name[:80]!r}")
     description = top.string("description", default="")
+    ik = top.choice("ik", IK_KINDS)
 
     g = top.sub("geometry")
     geometry = Geometry(
@@ -404,6 +532,9 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         trim_deg=s.vector("trim_deg", float),
         min_deg=s.vector("min_deg", float),
         max_deg=s.vector("max_deg", float),
+        # A servo turns slower than its no-load figure under load; the derating is stated with its reason.
+        max_speed_deg_s=s.number("max_speed_deg_s", lo=1, hi=10_000),
+        load_derating=s.number("load_derating", lo=0, hi=1, lo_open=True),
     )
     s.done()
     _check_servos(servos, where)
@@ -425,16 +556,32 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
         raise p.fail("count_180deg", f"must be > count_0deg = {pwm.count_0deg}, got {pwm.count_180deg}")
 
     gt = top.sub("gait")
-    gait = GaitParams(
-        step_length_mm=gt.number("step_length_mm", lo=0, lo_open=True),
-        lift_height_mm=gt.number("lift_height_mm", lo=0, lo_open=True),
-        lean_mm=gt.number("lean_mm", lo=0),
-        turn_angle_deg=gt.number("turn_angle_deg", lo=0, hi=90, lo_open=True),
-        body_move_ms=gt.integer("body_move_ms", lo=1, hi=60000),
-        foot_sub_move_ms=gt.integer("foot_sub_move_ms", lo=1, hi=60000),
-        tick_ms=gt.integer("tick_ms", lo=TICK_MS_MIN, hi=1000),
-    )
+    base = _gait_params(gt, None, ik)
+    sets = [base]
+    if gt.has("sets"):
+        st = gt.sub("sets")
+        for set_name in st.t:
+            if set_name == base.name or not _SET_NAME.fullmatch(set_name):
+                raise st.fail(set_name, f"is not a usable gait set name (letters, digits, _; not {base.name!r})")
+            sets.append(_gait_params(st.sub(set_name), base, ik))
+        st.done()
     gt.done()
+    gait = base
+
+    board = Board()
+    if top.has("board"):
+        b = top.sub("board")
+        pins = {}
+        for key in ("stop_button_pin", "oe_pin"):
+            pin = b.integer(key, lo=-1, hi=19, default=-1)
+            if pin != -1 and pin not in FREE_PINS:
+                raise b.fail(key, f"must be -1 or a free UNO pin 2..17 (not the serial pins 0/1 or I2C 18/19), "
+                             f"got {pin}")
+            pins[key] = pin
+        b.done()
+        if pins["stop_button_pin"] != -1 and pins["stop_button_pin"] == pins["oe_pin"]:
+            raise b.fail("oe_pin", "must differ from stop_button_pin")
+        board = Board(**pins)
 
     c = top.sub("calibration")
     turn = (c.integer("turn_calls_per_90_left", lo=1, hi=1000), c.integer("turn_calls_per_90_right", lo=1, hi=1000))
@@ -445,7 +592,48 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     top.done()
 
     return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
-                        where, tuple(sorted(facts.items())), tuple(notes), measured)
+                        where, tuple(sorted(facts.items())), tuple(notes), measured, tuple(sets), board)
+
+
+_SET_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+
+
+def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
+    """A gait set from its table; a named set under [gait.sets] inherits every field it does not give."""
+    def get(key, kind, **kw):
+        if base is not None and not r.has(key):
+            return getattr(base, key)
+        return kind(key, **kw)
+
+    num, integer = r.number, r.integer
+    name = r.string("name", default="standard") if base is None else r.section.rsplit(".", 1)[-1]
+    if base is None and not _SET_NAME.fullmatch(name):
+        raise r.fail("name", f"must be letters, digits and _ (at most 32), got {name!r}")
+    turn_lean = r.number("turn_lean_mm", lo=0) if r.has("turn_lean_mm") else (
+        base.turn_lean_mm if base is not None else None)
+    params = GaitParams(
+        step_length_mm=get("step_length_mm", num, lo=0, lo_open=True),
+        lift_height_mm=get("lift_height_mm", num, lo=0, lo_open=True),
+        lean_mm=get("lean_mm", num, lo=0),
+        turn_angle_deg=get("turn_angle_deg", num, lo=0, hi=90, lo_open=True),
+        body_move_ms=get("body_move_ms", integer, lo=1, hi=60000),
+        foot_sub_move_ms=get("foot_sub_move_ms", integer, lo=1, hi=60000),
+        tick_ms=get("tick_ms", integer, lo=TICK_MS_MIN, hi=1000),
+        name=name,
+        ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
+        turn_lean_mm=turn_lean,
+        touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
+        servo_limits=get("servo_limits", r.boolean),
+        about=r.string("about", default="") if r.has("about") or base is None else "",
+        turn_calls_per_90=(r.integer("turn_calls_per_90_left", lo=1, hi=1000),
+                           r.integer("turn_calls_per_90_right", lo=1, hi=1000))
+        if base is not None and r.has("turn_calls_per_90_left") else None,
+        forward_multiplier=(r.integer("forward_multiplier", lo=1, hi=1000)
+                            if base is not None and r.has("forward_multiplier") else None),
+    )
+    if base is not None:
+        r.done()
+    return params
 
 
 MEASURED_FIELDS = ("forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call")
