@@ -75,4 +75,6 @@ def test_the_profile_is_a_plain_schema():
     """The robot profile imports nothing of the robot model, so any tool can read one."""
     mods = _modules()
     deps = _imports("gridwalk.robot.profile", mods["gridwalk.robot.profile"], mods)
-    assert deps <= {"gridwalk.errors", "gridwalk.files"}, deps
+    assert deps <= {"gridwalk.errors", "gridwalk.files", "gridwalk.robot.twin"}, deps
+    # the [twin] table's schema is plain data too
+    assert not _imports("gridwalk.robot.twin", mods["gridwalk.robot.twin"], mods)

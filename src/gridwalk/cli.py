@@ -191,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     robot_cli.register(sub)
     firmware.register(sub)
+    from gridwalk.sim import cli as twin_cli
+
+    twin_cli.register(sub)
     return p
 
 
@@ -213,7 +216,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot or firmware (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware or twin (see gridwalk --help)")
         return int(args.func(args) or 0)
     except UserError as e:
         msg = " ".join(str(e).split())  # exactly one line

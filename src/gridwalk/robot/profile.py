@@ -27,6 +27,7 @@ from typing import Any, Callable
 
 from gridwalk.errors import Note, UserError
 from gridwalk.files import read_toml
+from gridwalk.robot.twin import Twin, read_twin
 
 SCHEMA_VERSION = 2
 
@@ -136,6 +137,7 @@ class RobotProfile:
     # "section.key" -> Provenance of the values that state one; not part of equality or the hash (caches).
     provenance: tuple[tuple[str, Provenance], ...] = field(default=(), compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)  # what a schema migration filled in
+    twin: Twin | None = None  # the [twin] table (gridwalk.robot.twin), None if the profile has none
 
     def about(self, key: str) -> Provenance | None:
         """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
@@ -395,10 +397,11 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     forward_multiplier = c.integer("forward_multiplier", lo=1, hi=1000)
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
     c.done()
+    twin = read_twin(top.sub("twin")) if "twin" in doc else None
     top.done()
 
     return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
-                        where, tuple(sorted(facts.items())), tuple(notes))
+                        where, tuple(sorted(facts.items())), tuple(notes), twin)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:

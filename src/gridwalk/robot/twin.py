@@ -120,3 +120,22 @@ def check_twin(values: dict, fail) -> Twin:
     if twin.torso_mass_kg <= 0:
         raise fail("mass_total_kg", f"must exceed the legs' mass, {twin.mass_total_kg - twin.torso_mass_kg:.4g} kg")
     return twin
+
+
+def read_twin(reader) -> Twin:
+    """The `[twin]` table through the profile's reader (which unwraps `{ value, range, source }` and keeps
+    each value's provenance under "twin.<name>"); unknown fields are refused by name."""
+    values = {name: reader.raw(name) for name in TWIN_FIELDS}
+    values["cone"] = reader.raw("cone", "elliptic")
+    reader.done()
+    return check_twin(values, reader.fail)
+
+
+def ranges(profile) -> dict[str, tuple[float, float]]:
+    """The plausible range of every `[twin]` value that states one (from the profile's provenance)."""
+    out = {}
+    for name in TWIN_FIELDS:
+        about = profile.about(f"twin.{name}")
+        if about is not None and about.range is not None:
+            out[name] = (float(about.range[0]), float(about.range[1]))
+    return out

@@ -96,7 +96,8 @@ def build_spec(profile: RobotProfile, twin: Twin, grid_rows: tuple[str, ...] | N
     o.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     o.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if twin.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     o.iterations = int(twin.solver_iterations)
-    o.o_solref = [twin.contact_timeconst_ms * MM, twin.contact_dampratio]
+    # Contact softness on every geom that touches (MuJoCo mixes the two geoms' solref; all are equal here).
+    spec.default.geom.solref = [twin.contact_timeconst_ms * MM, twin.contact_dampratio]
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
 

@@ -44,6 +44,7 @@ class Trace:
     foot_contact: np.ndarray  # (T, 4) bool, any contact
     torso_contact: np.ndarray  # (T,) bool
     obstacle_contact: np.ndarray  # (T,) bool, any robot geom on an obstacle block
+    qpos: np.ndarray  # (T, nq) the model's state, for rendering afterwards
     fell_at: float | None  # plan time (s) the fall was detected; the run stops there
     wall_s: float
     sim_s: float
@@ -134,7 +135,6 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
     torso = model.body(NAMES.torso).id
     foot_geoms = np.array([model.geom(n).id for n in NAMES.feet])
     torso_geom = model.geom("torso_box").id
-    floor = model.geom(NAMES.floor).id
     robot_body = np.zeros(model.ngeom, dtype=bool)
     robot_body[model.body_rootid[model.geom_bodyid] == torso] = True
     obstacle = np.zeros(model.ngeom, dtype=bool)
@@ -155,6 +155,7 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
     fc = np.zeros((n_rec, 4), dtype=bool)
     tc = np.zeros(n_rec, dtype=bool)
     oc = np.zeros(n_rec, dtype=bool)
+    qp = np.empty((n_rec, model.nq))
     fell_at = None
     r = 0
     for i in range(n_ctrl):
@@ -164,6 +165,7 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
             com[r] = data.subtree_com[torso]
             rpy[r] = _rpy(data.xquat[torso])
             feet[r] = data.site_xpos[foot_sites]
+            qp[r] = data.qpos
             if data.ncon:
                 geom = data.contact.geom[: data.ncon]
                 a, b = geom[:, 0], geom[:, 1]
@@ -177,8 +179,7 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
                 break
         data.ctrl[:] = ctrl[i]
         mujoco.mj_step(model, data, sub)
-    del floor
     n = r
     clearance = feet[:n, :, 2] - foot_r
-    return Trace(t_s[:n], pos[:n], com[:n], rpy[:n], feet[:n], clearance, fc[:n], tc[:n], oc[:n], fell_at,
+    return Trace(t_s[:n], pos[:n], com[:n], rpy[:n], feet[:n], clearance, fc[:n], tc[:n], oc[:n], qp[:n], fell_at,
                  time.perf_counter() - t_wall, float(t_s[n - 1] - t_s[0]))

@@ -1,0 +1,232 @@
+"""What a simulation measured: per gait call, per tick, structural faults, and a plan's outcome on the grid.
+
+- Per call: body displacement in the heading frame at the call's start (forward dx, left dy, mm) and yaw (deg).
+- Per tick: feet down (a contact, or within `foot_down_mm` of the floor), the static-stability margin (the centre
+  of mass's distance inside the support polygon of the feet down; negative outside), roll and pitch.
+- Faults, by name: `fewer_than_three_feet` (fewer than three feet down while the gait expects at least three),
+  `foot_airborne_after_lower` (a foot still above `foot_down_mm` when its "lower" move ends), `torso_contact`,
+  `fell` (roll or pitch beyond `fall_tilt_deg`).
+- Outcome of a plan on a grid, the first of: `fell`, `hit_obstacle`, `left_grid` (in time order), else
+  `reached_goal` if the body centre ends in the goal cell, else `missed_goal`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gridwalk.robot.gaits import gait
+from gridwalk.robot.stability import support_margin
+from gridwalk.robot.profile import RobotProfile
+from gridwalk.robot.twin import Twin
+from gridwalk.sim.drivers import Call
+from gridwalk.sim.model import MM, cell_centre, world_to_cell
+from gridwalk.sim.runner import Trace
+
+OUTCOMES = ("reached_goal", "missed_goal", "hit_obstacle", "left_grid", "fell")
+FAULTS = ("fewer_than_three_feet", "foot_airborne_after_lower", "torso_contact", "fell")
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class CallMotion:
+    primitive: str
+    step: int
+    dx_mm: float  # forward, in the heading at the call's start
+    dy_mm: float  # left
+    yaw_deg: float
+
+
+def _at(trace: Trace, t_ms: float) -> int:
+    return int(np.clip(np.searchsorted(trace.t_s, t_ms / 1000.0 - 1e-9), 0, len(trace.t_s) - 1))
+
+
+def per_call(trace: Trace, calls: tuple[Call, ...]) -> list[CallMotion]:
+    """The motion of every call the simulation completed (a fall ends the list)."""
+    out = []
+    end = trace.t_s[-1] + 1e-9
+    for c in calls:
+        if c.t1_ms / 1000.0 > end:
+            break
+        i0, i1 = _at(trace, c.t0_ms), _at(trace, c.t1_ms)
+        yaw0 = trace.rpy[i0, 2]
+        d = trace.pos[i1, :2] - trace.pos[i0, :2]
+        fwd = d[0] * math.cos(yaw0) + d[1] * math.sin(yaw0)
+        left = -d[0] * math.sin(yaw0) + d[1] * math.cos(yaw0)
+        out.append(CallMotion(c.primitive, c.step, fwd / MM, left / MM,
+                              math.degrees(_wrap(trace.rpy[i1, 2] - yaw0))))
+    return out
+
+
+def call_stats(motions: list[CallMotion]) -> dict:
+    """Per primitive: calls, mean and std of dx, dy (mm) and yaw (deg)."""
+    out = {}
+    for prim in sorted({m.primitive for m in motions}):
+        a = np.array([(m.dx_mm, m.dy_mm, m.yaw_deg) for m in motions if m.primitive == prim])
+        out[prim] = {"calls": len(a), **{f"{k}_mean": float(a[:, i].mean()) for i, k in enumerate(("dx_mm", "dy_mm", "yaw_deg"))},
+                     **{f"{k}_std": float(a[:, i].std()) for i, k in enumerate(("dx_mm", "dy_mm", "yaw_deg"))}}
+    return out
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Every move of the plan's gait calls: [t0, t1) ms, feet expected up, and the leg a "lower" move sets down."""
+
+    t0_ms: np.ndarray
+    t1_ms: np.ndarray
+    lifted: np.ndarray  # (M, 4) bool
+    lowered: np.ndarray  # (M,) leg, -1 if the move is not a "lower"
+    call: np.ndarray  # (M,) index into calls
+    label: tuple[str, ...]
+
+
+def schedule(profile: RobotProfile, calls: tuple[Call, ...]) -> Schedule:
+    t0, t1, lifted, lowered, call, label = [], [], [], [], [], []
+    for ci, c in enumerate(calls):
+        g = gait(profile, c.primitive)
+        prev = np.zeros((3, 4))
+        t = c.t0_ms
+        for feet, ms, lab in zip(g.feet, g.ms, g.labels):
+            up_before, up_after = prev[2] > 1e-9, feet[2] > 1e-9
+            t0.append(t)
+            t1.append(t + float(ms))
+            lifted.append(up_before | up_after)
+            down = np.flatnonzero(up_before & ~up_after)
+            lowered.append(int(down[0]) if lab.startswith("lower") and len(down) else -1)
+            call.append(ci)
+            label.append(lab)
+            t += float(ms)
+            prev = feet
+    return Schedule(np.array(t0), np.array(t1), np.array(lifted).reshape(-1, 4), np.array(lowered, dtype=int),
+                    np.array(call, dtype=int), tuple(label))
+
+
+def feet_down(trace: Trace, twin: Twin) -> np.ndarray:
+    return trace.foot_contact | (trace.clearance <= twin.foot_down_mm * MM)
+
+
+def stability_margin(trace: Trace, down: np.ndarray) -> np.ndarray:
+    """Static-stability margin per record (mm): centre of mass to the support polygon's edge."""
+    out = np.empty(len(trace.t_s))
+    for i in range(len(out)):
+        xy = (trace.feet[i, :, :2] - trace.com[i, :2]).T / MM
+        out[i] = support_margin(xy, down[i])
+    return out
+
+
+def _episodes(flag: np.ndarray, t_s: np.ndarray, min_ms: float) -> list[tuple[float, float]]:
+    """(start s, duration ms) of runs of True lasting at least min_ms (a run of one record lasts one record)."""
+    out = []
+    if not flag.any():
+        return out
+    rec_ms = float(np.median(np.diff(t_s))) * 1000.0 if len(t_s) > 1 else 0.0
+    edges = np.diff(np.concatenate([[0], flag.astype(np.int8), [0]]))
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        dur = (b - a) * rec_ms
+        if dur >= min_ms:
+            out.append((float(t_s[a]), dur))
+    return out
+
+
+def faults(profile: RobotProfile, twin: Twin, trace: Trace, calls: tuple[Call, ...]) -> dict:
+    """Every fault by name: how often, the first time (s) with the call and move it happened in, the worst."""
+    sch = schedule(profile, calls)
+    after = trace.t_s >= 0
+    down = feet_down(trace, twin)
+    # Expected feet down at each record: from the move it falls in.
+    t_ms = trace.t_s * 1000.0
+    mi = np.clip(np.searchsorted(sch.t1_ms, t_ms, side="right"), 0, len(sch.t1_ms) - 1)
+    in_plan = after & (t_ms < sch.t1_ms[-1])
+    expected = np.where(in_plan, 4 - sch.lifted[mi].sum(axis=1), 4)
+
+    def where(t_s: float) -> dict:
+        m = int(np.clip(np.searchsorted(sch.t1_ms, t_s * 1000.0, side="right"), 0, len(sch.t1_ms) - 1))
+        c = calls[sch.call[m]]
+        return {"t_s": round(t_s, 3), "call": int(sch.call[m]), "primitive": c.primitive, "move": sch.label[m]}
+
+    out: dict = {}
+    few = after & (expected >= 3) & (down.sum(axis=1) < 3)
+    eps = _episodes(few, trace.t_s, twin.fault_min_ms)
+    out["fewer_than_three_feet"] = {"count": len(eps), "worst_ms": max((d for _, d in eps), default=0.0),
+                                    "first": where(eps[0][0]) if eps else None}
+    # A lowered foot still up when its move ends (measured at the record nearest the end of the move).
+    lows = np.flatnonzero(sch.lowered >= 0)
+    heights = []
+    for m in lows:
+        if sch.t1_ms[m] / 1000.0 > trace.t_s[-1]:
+            break
+        i = _at(trace, sch.t1_ms[m])
+        leg = sch.lowered[m]
+        up = not trace.foot_contact[i, leg] and trace.clearance[i, leg] > twin.foot_down_mm * MM
+        if up:
+            heights.append((float(trace.t_s[i]), float(trace.clearance[i, leg] / MM)))
+    out["foot_airborne_after_lower"] = {"count": len(heights), "of": int(len(lows)),
+                                        "worst_mm": round(max((h for _, h in heights), default=0.0), 2),
+                                        "first": where(heights[0][0]) if heights else None}
+    eps = _episodes(trace.torso_contact & after, trace.t_s, 0.0)
+    out["torso_contact"] = {"count": len(eps), "first": where(eps[0][0]) if eps else None}
+    out["fell"] = {"count": int(trace.fell_at is not None),
+                   "first": where(trace.fell_at) if trace.fell_at is not None else None}
+    return out
+
+
+def tick_summary(trace: Trace, twin: Twin) -> dict:
+    after = trace.t_s >= 0
+    down = feet_down(trace, twin)
+    margin = stability_margin(trace, down)[after]
+    finite = margin[np.isfinite(margin)]
+    return {
+        "records": int(after.sum()),
+        "min_feet_down": int(down[after].sum(axis=1).min()) if after.any() else 4,
+        "min_stability_margin_mm": round(float(margin.min()), 2) if len(margin) else None,
+        "negative_margin_fraction": round(float((margin < 0).mean()), 4) if len(margin) else 0.0,
+        "min_finite_margin_mm": round(float(finite.min()), 2) if len(finite) else None,
+        "max_roll_deg": round(float(np.degrees(np.abs(trace.rpy[after, 0])).max()), 2) if after.any() else 0.0,
+        "max_pitch_deg": round(float(np.degrees(np.abs(trace.rpy[after, 1])).max()), 2) if after.any() else 0.0,
+    }
+
+
+def plan_outcome(profile: RobotProfile, trace: Trace, grid_rows: tuple[str, ...]) -> dict:
+    """Outcome on the grid, the cells the body centre passed through, and the end point's error to the goal."""
+    shape = (len(grid_rows), len(grid_rows[0]))
+    cell_mm = profile.cell_size_mm
+    after = trace.t_s >= 0
+    xy = trace.pos[after, :2]
+    t = trace.t_s[after]
+    cells: list[list[int]] = []  # in the order first entered
+    left_at = None
+    for i in range(len(xy)):
+        c = world_to_cell(shape, xy[i], cell_mm)
+        if c is None:
+            if left_at is None:
+                left_at = float(t[i])
+        elif list(c) not in cells:
+            cells.append(list(c))
+    hit = np.flatnonzero(trace.obstacle_contact & after)
+    hit_at = float(trace.t_s[hit[0]]) if len(hit) else None
+    goal = next((r, c) for r, row in enumerate(grid_rows) for c, ch in enumerate(row) if ch == "G")
+    gx, gy = cell_centre(shape, goal, cell_mm)
+    end = trace.pos[-1, :2]
+    events = [(trace.fell_at, "fell"), (hit_at, "hit_obstacle"), (left_at, "left_grid")]
+    events = sorted((e for e in events if e[0] is not None), key=lambda e: e[0])
+    end_cell = world_to_cell(shape, end, cell_mm)
+    if events:
+        outcome = events[0][1]
+    else:
+        outcome = "reached_goal" if end_cell == goal else "missed_goal"
+    return {
+        "outcome": outcome,
+        "reached_goal": outcome == "reached_goal",
+        "events": {name: (round(t_, 3) if t_ is not None else None)
+                   for t_, name in [(trace.fell_at, "fell"), (hit_at, "hit_obstacle"), (left_at, "left_grid")]},
+        "end_cell": list(end_cell) if end_cell is not None else None,
+        "end_xy_mm": [round(float(end[0] / MM), 1), round(float(end[1] / MM), 1)],
+        "goal_xy_mm": [round(gx / MM, 1), round(gy / MM, 1)],
+        "end_error_cm": round(float(math.hypot(end[0] - gx, end[1] - gy) / MM / 10.0), 2),
+        "cells": cells,
+    }
