@@ -28,6 +28,7 @@ demo: apt venv
 	$(BIN)/gridwalk run examples/paper_4x4.toml --out runs/paper
 	$(BIN)/gridwalk firmware build runs/paper
 	$(BIN)/gridwalk firmware sim runs/paper
+	$(BIN)/gridwalk twin runs/paper --firmware
 
 test: apt venv
 	$(BIN)/python -m pytest tests
@@ -35,6 +36,7 @@ test: apt venv
 bench: venv
 	$(BIN)/python bench/bench_run.py
 	$(BIN)/python bench/bench_maps.py
+	$(BIN)/python bench/bench_twin.py
 
 clean:
 	rm -rf runs build firmware/build .pytest_cache .hypothesis

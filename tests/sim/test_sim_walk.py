@@ -52,7 +52,7 @@ def test_paper_foot_timing_is_flagged_and_the_shipped_gait_is_not(profile):
     air = paper.faults["foot_airborne_after_lower"]
     print("paper gait set:", {k: v["count"] for k, v in paper.faults.items()}, "worst", air["worst_mm"], "mm")
     assert air["count"] > 0 and air["worst_mm"] > 2.0
-    assert air["first"]["move"].startswith("lift")  # measured as the next move begins
+    assert air["first"]["move"].startswith("lower")
     for prim in ("forward", "turn_left"):
         shipped = simulate_calls(profile, prim, 1)
         assert shipped.faults["foot_airborne_after_lower"]["count"] == 0, (prim, shipped.faults)

@@ -102,6 +102,16 @@ def _read_run(run_path: str):
     return run, profile, plan
 
 
+def _import_mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        raise UserError("the twin needs MuJoCo: pip install 'gridwalk[twin]'") from None
+    except Exception as e:  # e.g. RuntimeError for a bad MUJOCO_GL
+        raise UserError(f"cannot load MuJoCo: {' '.join(str(e).split())}") from None
+    return mujoco
+
+
 def _trace_commands(run: Path, run_path: str, profile, motion):
     from gridwalk import firmware as fw
     from gridwalk.sim.drivers import firmware_commands
@@ -132,10 +142,6 @@ def _round(x, nd=3):
 
 def cmd_twin(args) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    try:
-        import mujoco
-    except ImportError:
-        raise UserError("the twin needs MuJoCo: pip install 'gridwalk[twin]'") from None
     from gridwalk.robot.twin import ranges
     from gridwalk.runs import atomic_dir
     from gridwalk.sim import metrics, render
@@ -149,7 +155,8 @@ def cmd_twin(args) -> int:
     overrides = _overrides(args.set)
     twin = twin_of(profile, overrides)
     if args.video:
-        render.check_gl()
+        render.check_gl()  # before any work: without GL, nothing is simulated or written
+    mujoco = _import_mujoco()
     rows, motion, heading = tuple(plan["map"]), plan["motion"], plan.get("heading", "Down")
     py_cmd = python_commands(profile, motion)
     cmd = _trace_commands(run, args.run_dir, profile, motion) if args.firmware else py_cmd
@@ -198,7 +205,7 @@ def cmd_twin(args) -> int:
                               doc["trials"], title=f"{run.name}: {doc['outcome']} ({cmd.source} driver)"
                               + (f", {args.trials} trials: {100 * doc['trials']['success_rate']:.0f} % reach the goal"
                                  if doc["trials"] else ""))
-        _write_csv(out / "trajectory.csv", nominal.trace, metrics.feet_down(nominal.trace, twin))
+        _write_csv(out / "trajectory.csv", nominal.trace, metrics.feet_down(nominal.trace, twin), nominal.margin_mm)
         if args.video:
             model, _ = build_model(profile, twin, rows, start_pose(profile, rows, heading))
             doc["video_frames"] = render.video_gif(out / "video.gif", model, nominal.trace)
@@ -232,13 +239,14 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
-def _write_csv(path: Path, tr, down) -> None:
+def _write_csv(path: Path, tr, down, margin) -> None:
+    """One row per servo tick: body pose, feet down, static-stability margin (-inf: fewer than three down)."""
     import numpy as np
 
-    cols = np.column_stack([tr.t_s, tr.pos * 1000.0, np.degrees(tr.rpy), down.astype(int)])
-    head = "t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg,down_lf,down_lr,down_rf,down_rr"
+    cols = np.column_stack([tr.t_s, tr.pos * 1000.0, np.degrees(tr.rpy), down.astype(int), margin])
+    head = "t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg,down_lf,down_lr,down_rf,down_rr,margin_mm"
     np.savetxt(path, cols, delimiter=",", header=head, comments="",
-               fmt=["%.3f"] + ["%.2f"] * 3 + ["%.3f"] * 3 + ["%d"] * 4)
+               fmt=["%.3f"] + ["%.2f"] * 3 + ["%.3f"] * 3 + ["%d"] * 4 + ["%.2f"])
 
 
 def _report(doc: dict, run: Path) -> None:

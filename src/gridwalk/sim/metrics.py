@@ -75,7 +75,8 @@ def call_stats(motions: list[CallMotion]) -> dict:
 
 @dataclass(frozen=True)
 class Schedule:
-    """Every move of the plan's gait calls: [t0, t1) ms, feet expected up, and the leg a "lower" move sets down."""
+    """Every move of the plan's gait calls: [t0, t1) ms, feet expected up, and the leg a "lower" move sets down
+    (on the hold that follows it, if the gait holds after touchdown)."""
 
     t0_ms: np.ndarray
     t1_ms: np.ndarray
@@ -98,6 +99,10 @@ def schedule(profile: RobotProfile, calls: tuple[Call, ...]) -> Schedule:
             lifted.append(up_before | up_after)
             down = np.flatnonzero(up_before & ~up_after)
             lowered.append(int(down[0]) if lab.startswith("lower") and len(down) else -1)
+            # A touchdown hold after a "lower" (issue F's gait sets) is part of setting the foot down: the
+            # foot must be down when the hold ends.
+            if lab.startswith("hold") and len(lowered) > 1 and lowered[-2] >= 0 and label[-1].startswith("lower"):
+                lowered[-1], lowered[-2] = lowered[-2], -1
             call.append(ci)
             label.append(lab)
             t += float(ms)
@@ -144,8 +149,9 @@ def faults(profile: RobotProfile, twin: Twin, trace: Trace, calls: tuple[Call, .
     in_plan = after & (t_ms < sch.t1_ms[-1])
     expected = np.where(in_plan, 4 - sch.lifted[mi].sum(axis=1), 4)
 
-    def where(t_s: float) -> dict:
-        m = int(np.clip(np.searchsorted(sch.t1_ms, t_s * 1000.0, side="right"), 0, len(sch.t1_ms) - 1))
+    def where(t_s: float, m: int | None = None) -> dict:
+        if m is None:
+            m = int(np.clip(np.searchsorted(sch.t1_ms, t_s * 1000.0, side="right"), 0, len(sch.t1_ms) - 1))
         c = calls[sch.call[m]]
         return {"t_s": round(t_s, 3), "call": int(sch.call[m]), "primitive": c.primitive, "move": sch.label[m]}
 
@@ -164,10 +170,10 @@ def faults(profile: RobotProfile, twin: Twin, trace: Trace, calls: tuple[Call, .
         leg = sch.lowered[m]
         up = not trace.foot_contact[i, leg] and trace.clearance[i, leg] > twin.foot_down_mm * MM
         if up:
-            heights.append((float(trace.t_s[i]), float(trace.clearance[i, leg] / MM)))
+            heights.append((float(trace.t_s[i]), float(trace.clearance[i, leg] / MM), int(m)))
     out["foot_airborne_after_lower"] = {"count": len(heights), "of": int(len(lows)),
-                                        "worst_mm": round(max((h for _, h in heights), default=0.0), 2),
-                                        "first": where(heights[0][0]) if heights else None}
+                                        "worst_mm": round(max((h for _, h, _ in heights), default=0.0), 2),
+                                        "first": where(heights[0][0], heights[0][2]) if heights else None}
     eps = _episodes(trace.torso_contact & after, trace.t_s, 0.0)
     out["torso_contact"] = {"count": len(eps), "first": where(eps[0][0]) if eps else None}
     out["fell"] = {"count": int(trace.fell_at is not None),
@@ -175,10 +181,11 @@ def faults(profile: RobotProfile, twin: Twin, trace: Trace, calls: tuple[Call, .
     return out
 
 
-def tick_summary(trace: Trace, twin: Twin) -> dict:
+def tick_summary(trace: Trace, twin: Twin, margin: np.ndarray | None = None) -> dict:
+    """Worst per-tick figures after t = 0 (`margin`: stability_margin's, if already computed)."""
     after = trace.t_s >= 0
     down = feet_down(trace, twin)
-    margin = stability_margin(trace, down)[after]
+    margin = (stability_margin(trace, down) if margin is None else margin)[after]
     finite = margin[np.isfinite(margin)]
     return {
         "records": int(after.sum()),

@@ -43,13 +43,20 @@ def trajectory_png(path: Path, profile, grid_rows, route_cells, path_xy_mm: np.n
         ax.scatter(ends[~ok, 0], ends[~ok, 1], s=14, color="#c03030", marker="x", label="trial end, other",
                    zorder=3)
         e = trials.get("end_point")
-        if e:
+        if e and len(ends) >= 3:
             ax.add_patch(Ellipse(e["mean_mm"], 2 * e["semi_axes_mm"][0], 2 * e["semi_axes_mm"][1],
                                  angle=e["angle_deg"], fill=False, edgecolor="#c07000", linewidth=1.4,
                                  label="90 % ellipse"))
-    pad = 0.3 * c
-    ax.set_xlim(-pad, cols * c + pad)
-    ax.set_ylim(-pad, rows * c + pad)
+    # The grid plus whatever left it, up to 1.5 cells around (further points sit on the frame's edge).
+    pts = [np.array([[0.0, 0.0], [cols * c, rows * c]])]
+    if len(path_xy_mm):
+        pts.append(path_xy_mm)
+    if trials:
+        pts.append(np.array([t["end_xy_mm"] for t in trials["trials"]]))
+    lo = np.maximum(np.min(np.vstack(pts), axis=0), -1.5 * c) - 0.3 * c
+    hi = np.minimum(np.max(np.vstack(pts), axis=0), [(cols + 1.5) * c, (rows + 1.5) * c]) + 0.3 * c
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")

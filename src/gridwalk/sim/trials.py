@@ -93,6 +93,7 @@ class PlanRun:
     ticks: dict
     trace: Trace
     twin: Twin
+    margin_mm: np.ndarray  # static-stability margin per record (-inf: fewer than three feet down)
 
 
 def run_plan(profile: RobotProfile, plan, grid_rows: tuple[str, ...], heading: str = "Down", *,
@@ -103,8 +104,10 @@ def run_plan(profile: RobotProfile, plan, grid_rows: tuple[str, ...], heading: s
     cmd = commands if commands is not None else python_commands(profile, plan)
     tr = simulate(profile, twin, cmd, grid_rows=tuple(grid_rows),
                   start_xy_yaw=start_pose(profile, grid_rows, heading, start_offset), zero_deg=_zero(zero_deg))
+    margin = metrics.stability_margin(tr, metrics.feet_down(tr, twin))
     return PlanRun(metrics.plan_outcome(profile, tr, tuple(grid_rows)), metrics.per_call(tr, cmd.calls),
-                   metrics.faults(profile, twin, tr, cmd.calls), metrics.tick_summary(tr, twin), tr, twin)
+                   metrics.faults(profile, twin, tr, cmd.calls), metrics.tick_summary(tr, twin, margin), tr, twin,
+                   margin)
 
 
 # ---------------------------------------------------------------------------------------------------------
