@@ -12,78 +12,50 @@ Each field has a kind that says what the twin does with its range:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
-# name -> (kind, hard lower bound, hard upper bound, what it is). The hard bounds are validity (a mass > 0),
-# not plausibility: the plausible range is data in the profile, with its source.
-TWIN_FIELDS: dict[str, tuple[str, float, float, str]] = {
-    "mass_total_kg": ("physical", 0.05, 20.0, "whole robot, battery included"),
-    "mass_hip_link_kg": ("physical", 0.0, 1.0, "hip-roll link with the hip-pitch servo, per leg"),
-    "mass_upper_link_kg": ("physical", 0.0, 1.0, "upper leg segment with the knee servo, per leg"),
-    "mass_lower_link_kg": ("physical", 0.0, 1.0, "lower leg segment and foot, per leg"),
-    "com_offset_x_mm": ("physical", -100.0, 100.0, "torso centre of mass ahead of the hips' centre"),
-    "com_offset_y_mm": ("physical", -100.0, 100.0, "torso centre of mass left of the hips' centre"),
-    "torso_length_mm": ("physical", 10.0, 1000.0, "torso box, x"),
-    "torso_width_mm": ("physical", 10.0, 1000.0, "torso box, y"),
-    "torso_height_mm": ("physical", 5.0, 500.0, "torso box, z (the hip-roll axes sit in its lower part)"),
-    "foot_radius_mm": ("physical", 0.5, 50.0, "foot sphere at the end of the lower segment"),
-    "friction": ("physical", 0.01, 3.0, "sliding friction foot/floor"),
-    "servo_stall_torque_nm": ("physical", 0.001, 10.0, "servo torque limit"),
-    "servo_kp_nm_per_rad": ("physical", 0.001, 100.0, "servo position gain (torque per rad of error)"),
-    "servo_damping_nms_per_rad": ("physical", 0.0, 10.0, "back-EMF damping: stall torque / no-load speed"),
-    "servo_armature_kgm2": ("physical", 0.0, 1.0, "rotor inertia seen at the output shaft"),
-    "servo_deadband_deg": ("physical", 0.0, 10.0, "command change a servo ignores"),
-    "pwm_clock_error": ("physical", -0.2, 0.2, "PCA9685 oscillator error: pulse widths scale by 1 + this"),
-    "servo_zero_sigma_deg": ("noise", 0.0, 30.0, "servo zero error after trim, per servo (sigma)"),
-    "start_position_sigma_mm": ("noise", 0.0, 1000.0, "start position error, per axis (sigma)"),
-    "start_heading_sigma_deg": ("noise", 0.0, 90.0, "start heading error (sigma)"),
-    "timestep_ms": ("numerics", 0.01, 20.0, "physics time step"),
-    "solver_iterations": ("numerics", 1.0, 1000.0, "constraint solver iterations"),
-    "contact_timeconst_ms": ("numerics", 0.1, 1000.0, "contact softness (solref time constant)"),
-    "contact_dampratio": ("numerics", 0.01, 10.0, "contact damping ratio (solref)"),
-    "settle_s": ("numerics", 0.0, 60.0, "neutral stand before the commands start"),
-    "fall_tilt_deg": ("threshold", 1.0, 180.0, "roll or pitch beyond this is a fall"),
-    "foot_down_mm": ("threshold", 0.0, 50.0, "a foot within this of the floor counts as down"),
-    "fault_min_ms": ("threshold", 0.0, 10000.0, "a fault must last this long to be reported"),
-    "obstacle_height_mm": ("threshold", 1.0, 5000.0, "height of the blocks on H cells"),
-}
-INTEGER_FIELDS = frozenset({"solver_iterations"})
 CONES = ("elliptic", "pyramidal")
+
+
+def _f(kind: str, lo: float, hi: float, what: str):
+    """A [twin] field: its kind, hard bounds (validity, not plausibility: the plausible range is data in the
+    profile, with its source) and what it is."""
+    return field(metadata={"kind": kind, "lo": lo, "hi": hi, "what": what})
 
 
 @dataclass(frozen=True)
 class Twin:
     """The values of `[twin]` (units in the names). `dataclasses.replace(twin, friction=0.5)` is an override."""
 
-    mass_total_kg: float
-    mass_hip_link_kg: float
-    mass_upper_link_kg: float
-    mass_lower_link_kg: float
-    com_offset_x_mm: float
-    com_offset_y_mm: float
-    torso_length_mm: float
-    torso_width_mm: float
-    torso_height_mm: float
-    foot_radius_mm: float
-    friction: float
-    servo_stall_torque_nm: float
-    servo_kp_nm_per_rad: float
-    servo_damping_nms_per_rad: float
-    servo_armature_kgm2: float
-    servo_deadband_deg: float
-    pwm_clock_error: float
-    servo_zero_sigma_deg: float
-    start_position_sigma_mm: float
-    start_heading_sigma_deg: float
-    timestep_ms: float
-    solver_iterations: int
-    contact_timeconst_ms: float
-    contact_dampratio: float
-    settle_s: float
-    fall_tilt_deg: float
-    foot_down_mm: float
-    fault_min_ms: float
-    obstacle_height_mm: float
+    mass_total_kg: float = _f("physical", 0.05, 20.0, "whole robot, battery included")
+    mass_hip_link_kg: float = _f("physical", 0.0, 1.0, "hip-roll link with the hip-pitch servo, per leg")
+    mass_upper_link_kg: float = _f("physical", 0.0, 1.0, "upper leg segment with the knee servo, per leg")
+    mass_lower_link_kg: float = _f("physical", 0.0, 1.0, "lower leg segment and foot, per leg")
+    com_offset_x_mm: float = _f("physical", -100.0, 100.0, "torso centre of mass ahead of the hips' centre")
+    com_offset_y_mm: float = _f("physical", -100.0, 100.0, "torso centre of mass left of the hips' centre")
+    torso_length_mm: float = _f("physical", 10.0, 1000.0, "torso box, x")
+    torso_width_mm: float = _f("physical", 10.0, 1000.0, "torso box, y")
+    torso_height_mm: float = _f("physical", 5.0, 500.0, "torso box, z (the hip-roll axes sit in its lower part)")
+    foot_radius_mm: float = _f("physical", 0.5, 50.0, "foot sphere at the end of the lower segment")
+    friction: float = _f("physical", 0.01, 3.0, "sliding friction foot/floor")
+    servo_stall_torque_nm: float = _f("physical", 0.001, 10.0, "servo torque limit")
+    servo_kp_nm_per_rad: float = _f("physical", 0.001, 100.0, "servo position gain (torque per rad of error)")
+    servo_damping_nms_per_rad: float = _f("physical", 0.0, 10.0, "back-EMF damping: stall torque / no-load speed")
+    servo_armature_kgm2: float = _f("physical", 0.0, 1.0, "rotor inertia seen at the output shaft")
+    servo_deadband_deg: float = _f("physical", 0.0, 10.0, "command change a servo ignores")
+    pwm_clock_error: float = _f("physical", -0.2, 0.2, "PCA9685 oscillator error: pulse widths scale by 1 + this")
+    servo_zero_sigma_deg: float = _f("noise", 0.0, 30.0, "servo zero error after trim, per servo (sigma)")
+    start_position_sigma_mm: float = _f("noise", 0.0, 1000.0, "start position error, per axis (sigma)")
+    start_heading_sigma_deg: float = _f("noise", 0.0, 90.0, "start heading error (sigma)")
+    timestep_ms: float = _f("numerics", 0.01, 20.0, "physics time step")
+    solver_iterations: int = _f("numerics", 1.0, 1000.0, "constraint solver iterations")
+    contact_timeconst_ms: float = _f("numerics", 0.1, 1000.0, "contact softness (solref time constant)")
+    contact_dampratio: float = _f("numerics", 0.01, 10.0, "contact damping ratio (solref)")
+    settle_s: float = _f("numerics", 0.0, 60.0, "neutral stand before the commands start")
+    fall_tilt_deg: float = _f("threshold", 1.0, 180.0, "roll or pitch beyond this is a fall")
+    foot_down_mm: float = _f("threshold", 0.0, 50.0, "a foot within this of the floor counts as down")
+    fault_min_ms: float = _f("threshold", 0.0, 10000.0, "a fault must last this long to be reported")
+    obstacle_height_mm: float = _f("threshold", 1.0, 5000.0, "height of the blocks on H cells")
     cone: str = "elliptic"
 
     @property
@@ -92,6 +64,13 @@ class Twin:
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+# name -> (kind, hard lower bound, hard upper bound, what it is), in the table's order.
+TWIN_FIELDS: dict[str, tuple[str, float, float, str]] = {
+    f.name: (f.metadata["kind"], f.metadata["lo"], f.metadata["hi"], f.metadata["what"])
+    for f in fields(Twin) if f.metadata}
+INTEGER_FIELDS = frozenset(f.name for f in fields(Twin) if f.type in (int, "int") and f.metadata)
 
 
 def check_twin(values: dict, fail) -> Twin:
