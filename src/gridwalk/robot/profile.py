@@ -123,6 +123,18 @@ class GaitParams:
 
 
 @dataclass(frozen=True)
+class Measured:
+    """Per-call figures measured on the real floor ([calibration], written by `gridwalk calibrate fit`); their
+    sources and ranges are in the profile's provenance ("calibration.forward_mm_per_call")."""
+
+    forward_mm_per_call: float
+    turn_left_deg_per_call: float
+    turn_right_deg_per_call: float
+    lateral_mm_per_call: float = 0.0  # sideways drift per forward call, + = to the robot's left
+    measured_on: str = ""  # ISO date of the measurement
+
+
+@dataclass(frozen=True)
 class RobotProfile:
     name: str
     description: str
@@ -137,6 +149,7 @@ class RobotProfile:
     # "section.key" -> Provenance of the values that state one; not part of equality or the hash (caches).
     provenance: tuple[tuple[str, Provenance], ...] = field(default=(), compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)  # what a schema migration filled in
+    measured: Measured | None = None  # None: not calibrated on a floor (fixed call counts only)
     twin: Twin | None = None  # the [twin] table (gridwalk.robot.twin), None if the profile has none
 
     def about(self, key: str) -> Provenance | None:
@@ -396,12 +409,36 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     turn = (c.integer("turn_calls_per_90_left", lo=1, hi=1000), c.integer("turn_calls_per_90_right", lo=1, hi=1000))
     forward_multiplier = c.integer("forward_multiplier", lo=1, hi=1000)
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
+    measured = _measured(c)
     c.done()
     twin = read_twin(top.sub("twin")) if "twin" in doc else None
     top.done()
 
     return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
-                        where, tuple(sorted(facts.items())), tuple(notes), twin)
+                        where, tuple(sorted(facts.items())), tuple(notes), measured, twin)
+
+
+MEASURED_FIELDS = ("forward_mm_per_call", "turn_left_deg_per_call", "turn_right_deg_per_call")
+
+
+def _measured(c: _Reader) -> Measured | None:
+    """The measured per-call figures of [calibration]: the three together or none (lateral drift optional)."""
+    got = {k: c.number(k, lo=0, lo_open=True) if k in c.t else None for k in MEASURED_FIELDS}
+    lateral = c.number("lateral_mm_per_call") if "lateral_mm_per_call" in c.t else None
+    date = c.raw("measured_on") if "measured_on" in c.t else ""
+    if hasattr(date, "isoformat"):  # a TOML date
+        date = date.isoformat()
+    if not isinstance(date, str):
+        raise c.fail("measured_on", f"must be a date, got {date!r}")
+    missing = [k for k, v in got.items() if v is None]
+    if len(missing) == len(MEASURED_FIELDS):
+        if lateral is not None or date:
+            raise c.fail(missing[0], "is missing (the measured figures come together)")
+        return None
+    if missing:
+        raise c.fail(missing[0], "is missing (the measured figures come together)")
+    return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
+                    lateral or 0.0, date)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:
