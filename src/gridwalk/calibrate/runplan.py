@@ -86,7 +86,7 @@ def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> No
     """The run folder, atomically: plan.json, dataArray.h, robot.toml, config.toml."""
     import shutil
 
-    from gridwalk.export.header import render_plan_header
+    from gridwalk.export.data_array import render_plan_header
     from gridwalk.pipeline import dumps_json
     from gridwalk.runs import atomic_dir
 
