@@ -215,6 +215,22 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
     return summary
 
 
+def plan_bursts(summary_json: Path, trace_csv: Path, profile):
+    """The plan's PCA9685 writes of a simulated run: (t_ms (N,) from the plan's t = 0 burst, counts (N, 12) in
+    joint order, -1 where a channel was not written). The plan's t = 0 is the first burst after the last "ready"
+    line (before it: power-up and whatever the firmware writes before it is ready)."""
+    import numpy as np
+
+    summary = json.loads(Path(summary_json).read_text())
+    times, poses = read_trace(Path(trace_csv))
+    ready_t = max((ln["t_ms"] for ln in summary["lines"] if ln["text"] == "ready"), default=0.0)
+    first = next((i for i, tt in enumerate(times) if tt >= ready_t), len(times))
+    ch = list(profile.servos.channel)
+    counts = np.array([[p[c] for c in ch] for p in poses[first:]], dtype=np.int64).reshape(-1, len(ch))
+    t = np.array(times[first:], dtype=float) - (times[first] if len(times) > first else 0.0)
+    return t, counts
+
+
 def check_against_plan(summary: dict, profile, plan: list[dict]) -> dict:
     """Compare a simulated run with gridwalk.robot.plan_poses: the poses after the start (the first burst is the
     power-up neutral), their times relative to the plan's t = 0 burst, every move's duration, the log."""

@@ -82,6 +82,9 @@ def _read_run(run_path: str):
         raise UserError(f"{pj}: not valid JSON ({e})") from None
     if not isinstance(plan, dict) or not all(k in plan for k in ("map", "motion", "cells")):
         raise UserError(f"{pj}: not a gridwalk plan (want map, motion, cells)")
+    if plan["map"] is None:
+        raise UserError(f"{pj}: a plan without a map (a calibration run): the twin walks plans on their grid; "
+                        f"use gridwalk.sim.trials.simulate_calls for per-call figures")
     from gridwalk.grid import make_grid
 
     make_grid(tuple(plan["map"]), source=str(pj))
@@ -121,7 +124,7 @@ def _trace_commands(run: Path, run_path: str, profile, motion):
     if not trace.is_file() or not elf.is_file() or elf.stat().st_mtime > trace.stat().st_mtime \
             or (run / "dataArray.h").stat().st_mtime > trace.stat().st_mtime:
         fw.sim(run_path, quiet=True)
-    return firmware_commands(profile, motion, trace)
+    return firmware_commands(profile, motion, trace.parent)
 
 
 def _progress(total: int):
@@ -173,7 +176,13 @@ def cmd_twin(args) -> int:
     if args.firmware:
         ref = run_plan(profile, motion, rows, heading, twin=twin, commands=py_cmd)
         sim_s += ref.trace.sim_s
-        doc["firmware_vs_python"] = driver_agreement(nominal.trace, ref.trace)
+        hits = [e for e in (nominal.outcome["events"]["hit_obstacle"], ref.outcome["events"]["hit_obstacle"])
+                if e is not None]
+        doc["firmware_vs_python"] = {
+            "whole_run": driver_agreement(nominal.trace, ref.trace),
+            "before_obstacle_contact": driver_agreement(nominal.trace, ref.trace, min(hits, default=None)),
+            "outcomes": [nominal.outcome["outcome"], ref.outcome["outcome"]],
+            "per_call": [metrics.call_stats(nominal.calls), metrics.call_stats(ref.calls)]}
     doc["trials"] = None
     if args.trials:
         bar, tick = _progress(args.trials)
@@ -216,15 +225,18 @@ def cmd_twin(args) -> int:
     return 0
 
 
-def driver_agreement(a, b) -> dict:
-    """How far apart two runs' body paths are (same record times)."""
+def driver_agreement(a, b, until_s: float | None = None) -> dict:
+    """How far apart two runs' body paths are (same record times; up to `until_s` of plan time if given)."""
     import numpy as np
 
     n = min(len(a.t_s), len(b.t_s))
+    if until_s is not None:
+        n = min(n, int(np.searchsorted(a.t_s[:n], until_s, side="right")))
     d = np.linalg.norm(a.pos[:n, :2] - b.pos[:n, :2], axis=1) * 1000.0
     yaw = np.degrees(np.abs((a.rpy[:n, 2] - b.rpy[:n, 2] + math.pi) % (2 * math.pi) - math.pi))
     return {"max_path_distance_mm": round(float(d.max()), 2), "end_distance_mm": round(float(d[-1]), 2),
-            "max_yaw_difference_deg": round(float(yaw.max()), 3), "records": int(n)}
+            "max_yaw_difference_deg": round(float(yaw.max()), 3), "records": int(n),
+            "until_s": round(float(a.t_s[n - 1]), 3)}
 
 
 def _json_default(o):
@@ -257,9 +269,10 @@ def _report(doc: dict, run: Path) -> None:
     bad = [f"{k} x{v['count']}" for k, v in doc["faults"].items() if v["count"]]
     print("faults: " + (", ".join(bad) if bad else "none"))
     if doc.get("firmware_vs_python"):
-        a = doc["firmware_vs_python"]
-        print(f"firmware vs python driver: paths within {a['max_path_distance_mm']:.1f} mm, "
-              f"yaw within {a['max_yaw_difference_deg']:.2f} deg")
+        a, w = doc["firmware_vs_python"]["before_obstacle_contact"], doc["firmware_vs_python"]["whole_run"]
+        print(f"firmware vs python driver: paths within {a['max_path_distance_mm']:.1f} mm and "
+              f"{a['max_yaw_difference_deg']:.2f} deg for {a['until_s']:.0f} s on free floor, "
+              f"{w['max_path_distance_mm']:.1f} mm over the whole run")
     t = doc["trials"]
     if t:
         print(f"{t['n']} trials (seed {t['seed']}): {100 * t['success_rate']:.0f} % reached the goal; "

@@ -11,6 +11,7 @@ the neutral pose at t = 0); `calls` lists every gait call of the plan with its s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -82,24 +83,23 @@ def python_commands(profile: RobotProfile, plan) -> Commands:
                     plan_calls(profile, plan), "python")
 
 
-def firmware_commands(profile: RobotProfile, plan, trace_csv) -> Commands:
-    """The PCA9685 writes of a simavr run (`gridwalk firmware sim`'s trace.csv): one burst per pose. Burst 0 is
-    the power-up neutral; burst 1 is the plan's t = 0 (the neutral written when the plan starts), so times are
-    taken relative to it. Channels map to joints through the profile's `[servos].channel`."""
-    from gridwalk.firmware import read_trace
+def firmware_commands(profile: RobotProfile, plan, sim_dir) -> Commands:
+    """The PCA9685 writes of a simavr run (`gridwalk firmware sim`'s RUN_DIR/firmware/sim/: trace.csv, one burst
+    per pose, and summary.json with the serial log). The plan's t = 0 is the first burst after the last "ready"
+    (before it: power-up, soft start), as `gridwalk.firmware.plan_bursts` finds it for the firmware's own check.
+    Channels map to joints through the profile's `[servos].channel`."""
+    from gridwalk.firmware import plan_bursts
 
-    times, poses = read_trace(trace_csv)
-    if len(poses) < 2:
-        raise UserError(f"{trace_csv}: the firmware wrote no plan poses (run `gridwalk firmware sim` first)")
-    ch = list(profile.servos.channel)
-    counts = np.array([[p[c] for c in ch] for p in poses[1:]], dtype=float)
+    sim_dir = Path(sim_dir)
+    t, counts = plan_bursts(sim_dir / "summary.json", sim_dir / "trace.csv", profile)
+    if len(t) == 0:
+        raise UserError(f"{sim_dir}: the firmware wrote no plan poses (run `gridwalk firmware sim` first)")
     if (counts < 0).any():
-        raise UserError(f"{trace_csv}: a burst leaves a servo channel unwritten")
-    t = np.asarray(times[1:], dtype=float) - times[1]
+        raise UserError(f"{sim_dir / 'trace.csv'}: a burst leaves a servo channel unwritten")
     calls = plan_calls(profile, plan)
     # The plan step of each write, from the firmware's own timing.
     starts = np.array([c.t0_ms for c in calls] + [np.inf])
     idx = np.searchsorted(starts, t, side="right") - 1
     step = np.where(idx >= 0, np.array([c.step for c in calls] + [calls[-1].step])[np.clip(idx, 0, None)], -1)
     step[0] = -1
-    return Commands(t, counts, step, calls, "firmware")
+    return Commands(np.asarray(t, dtype=float), np.asarray(counts, dtype=float), step, calls, "firmware")

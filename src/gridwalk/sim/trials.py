@@ -98,12 +98,14 @@ class PlanRun:
 
 def run_plan(profile: RobotProfile, plan, grid_rows: tuple[str, ...], heading: str = "Down", *,
              overrides: dict | None = None, twin: Twin | None = None, commands: Commands | None = None,
-             zero_deg=None, start_offset=(0.0, 0.0, 0.0)) -> PlanRun:
-    """One simulation of a whole plan on its grid (Python driver unless `commands` are given)."""
+             zero_deg=None, start_offset=(0.0, 0.0, 0.0), until_ms: float | None = None) -> PlanRun:
+    """One simulation of a whole plan on its grid (Python driver unless `commands` are given); `until_ms` stops
+    it early (plan time)."""
     twin = twin if twin is not None else twin_of(profile, overrides)
     cmd = commands if commands is not None else python_commands(profile, plan)
     tr = simulate(profile, twin, cmd, grid_rows=tuple(grid_rows),
-                  start_xy_yaw=start_pose(profile, grid_rows, heading, start_offset), zero_deg=_zero(zero_deg))
+                  start_xy_yaw=start_pose(profile, grid_rows, heading, start_offset), zero_deg=_zero(zero_deg),
+                  until_ms=until_ms)
     margin = metrics.stability_margin(tr, metrics.feet_down(tr, twin))
     return PlanRun(metrics.plan_outcome(profile, tr, tuple(grid_rows)), metrics.per_call(tr, cmd.calls),
                    metrics.faults(profile, twin, tr, cmd.calls), metrics.tick_summary(tr, twin, margin), tr, twin,
