@@ -65,5 +65,5 @@ def test_firmware_and_python_drivers_agree_on_the_paper_plan(paper_run):
     sa, sb = metrics.call_stats(a.calls), metrics.call_stats(b.calls)
     assert sa.keys() == sb.keys()
     for prim in sa:
-        assert abs(sa[prim]["dx_mm_mean"] - sb[prim]["dx_mm_mean"]) <= PER_CALL_DX_TOL_MM, prim
-        assert abs(sa[prim]["yaw_deg_mean"] - sb[prim]["yaw_deg_mean"]) <= PER_CALL_YAW_TOL_DEG, prim
+        assert abs(sa[prim]["forward_mm"] - sb[prim]["forward_mm"]) <= PER_CALL_DX_TOL_MM, prim
+        assert abs(sa[prim]["yaw_deg"] - sb[prim]["yaw_deg"]) <= PER_CALL_YAW_TOL_DEG, prim

@@ -165,7 +165,7 @@ def cmd_twin(args) -> int:
     cmd = _trace_commands(run, args.run_dir, profile, motion) if args.firmware else py_cmd
     nominal = run_plan(profile, motion, rows, heading, twin=twin, commands=cmd)
     sim_s = nominal.trace.sim_s
-    doc: dict = {"driver": cmd.source}
+    doc: dict = {"driver": cmd.source, "cell_cm": profile.cell_size_mm / 10}
     doc.update({k: nominal.outcome[k] for k in ("outcome", "reached_goal", "end_error_cm", "end_cell", "end_xy_mm",
                                                 "goal_xy_mm", "events", "cells")})
     doc["per_call"] = metrics.call_stats(nominal.calls)
@@ -194,6 +194,11 @@ def cmd_twin(args) -> int:
             if bar is not None:
                 bar.stop()
         sim_s += trials["sim_s"]
+        # End points relative to the goal cell's centre (cm), for plots that centre on the goal.
+        g = nominal.outcome["goal_xy_mm"]
+        trials["end_points_cm"] = [[round((t["end_xy_mm"][0] - g[0]) / 10, 2), round((t["end_xy_mm"][1] - g[1]) / 10, 2)]
+                                   for t in trials["trials"]]
+        trials["reached"] = [t["outcome"] == "reached_goal" for t in trials["trials"]]
         doc["trials"] = trials
     doc["dt_check"] = None
     if args.check_dt:
@@ -263,7 +268,7 @@ def _write_csv(path: Path, tr, down, margin) -> None:
 
 def _report(doc: dict, run: Path) -> None:
     pc = doc["per_call"]
-    fig = ", ".join(f"{k} {v['dx_mm_mean']:.0f} mm / {v['yaw_deg_mean']:+.1f} deg" for k, v in pc.items())
+    fig = ", ".join(f"{k} {v['forward_mm']:.0f} mm / {v['yaw_deg']:+.1f} deg" for k, v in pc.items())
     print(f"twin ({doc['driver']} driver): {doc['outcome']}, end {doc['end_error_cm']:.1f} cm from the goal "
           f"centre; per call: {fig}")
     bad = [f"{k} x{v['count']}" for k, v in doc["faults"].items() if v["count"]]

@@ -64,12 +64,15 @@ def per_call(trace: Trace, calls: tuple[Call, ...]) -> list[CallMotion]:
 
 
 def call_stats(motions: list[CallMotion]) -> dict:
-    """Per primitive: calls, mean and std of dx, dy (mm) and yaw (deg)."""
+    """Per primitive: calls, and the mean and std over them of forward_mm (dx), lateral_mm (dy, + left) and
+    yaw_deg."""
     out = {}
     for prim in sorted({m.primitive for m in motions}):
         a = np.array([(m.dx_mm, m.dy_mm, m.yaw_deg) for m in motions if m.primitive == prim])
-        out[prim] = {"calls": len(a), **{f"{k}_mean": float(a[:, i].mean()) for i, k in enumerate(("dx_mm", "dy_mm", "yaw_deg"))},
-                     **{f"{k}_std": float(a[:, i].std()) for i, k in enumerate(("dx_mm", "dy_mm", "yaw_deg"))}}
+        out[prim] = {"calls": len(a)}
+        for i, k in enumerate(("forward_mm", "lateral_mm", "yaw_deg")):
+            out[prim][k] = round(float(a[:, i].mean()), 3)
+            out[prim][f"{k}_std"] = round(float(a[:, i].std()), 3)
     return out
 
 
