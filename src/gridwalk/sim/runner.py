@@ -23,7 +23,9 @@ from gridwalk.robot.twin import Twin
 from gridwalk.sim.drivers import Commands, counts_to_servo_deg, servo_deg_to_joint_rel
 from gridwalk.sim.model import MM, NAMES, build_model
 
-CONTROL_MS = 2.0
+# Control period of the rate limiter: finer than the servo's own 60 Hz pulse frame; halving it to 2 ms changes
+# per-call travel and yaw by < 0.5 % and costs a quarter of the speed.
+CONTROL_MS = 4.0
 
 
 def speed_limit_deg_s(profile: RobotProfile) -> float:
