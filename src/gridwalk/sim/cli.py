@@ -88,6 +88,9 @@ def _read_run(run_path: str):
     from gridwalk.grid import make_grid
 
     make_grid(tuple(plan["map"]), source=str(pj))
+    from gridwalk.motion import read_plan
+
+    plan["motion"] = read_plan(plan["motion"], f"{pj}: motion")
     profile = load_profile(run_profile(run))
     if profile.twin is None:
         raise UserError(f"robot profile {profile.source}: has no [twin] table (the twin needs its masses, "

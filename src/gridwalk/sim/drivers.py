@@ -63,13 +63,22 @@ def counts_to_joint(profile: RobotProfile, counts, pulse_scale: float = 1.0) -> 
     return servo_deg_to_joint_rel(profile, counts_to_servo_deg(profile, counts, pulse_scale))
 
 
+def plan_steps(plan) -> list:
+    """A plan as MotionSteps: given as such, or as plan.json's list of {"primitive", "count"} (checked by
+    `gridwalk.motion.read_plan`)."""
+    from gridwalk.motion import MotionStep, read_plan
+
+    plan = list(plan)
+    return plan if all(isinstance(st, MotionStep) for st in plan) else read_plan(plan)
+
+
 def plan_calls(profile: RobotProfile, plan) -> tuple[Call, ...]:
     """Every gait call of a plan with its time span, from the gait durations (as the pose stream times them)."""
     out, t = [], 0.0
-    for i, st in enumerate(plan):
-        dur = gait(profile, st["primitive"]).duration_ms
-        for _ in range(int(st["count"])):
-            out.append(Call(st["primitive"], i, t, t + dur))
+    for i, st in enumerate(plan_steps(plan)):
+        dur = gait(profile, st.primitive).duration_ms
+        for _ in range(st.count):
+            out.append(Call(st.primitive, i, t, t + dur))
             t += dur
     return tuple(out)
 
@@ -78,7 +87,7 @@ def python_commands(profile: RobotProfile, plan) -> Commands:
     """The plan's pose stream (`gridwalk.robot.plan_poses`), as the servos receive it: the integer counts."""
     from gridwalk.robot import plan_poses
 
-    ps = plan_poses(profile, plan)
+    ps = plan_poses(profile, plan_steps(plan))
     return Commands(np.asarray(ps.t_ms, dtype=float), np.asarray(ps.counts, dtype=float), np.asarray(ps.step),
                     plan_calls(profile, plan), "python")
 
@@ -86,9 +95,9 @@ def python_commands(profile: RobotProfile, plan) -> Commands:
 def firmware_commands(profile: RobotProfile, plan, sim_dir) -> Commands:
     """The PCA9685 writes of a simavr run (`gridwalk firmware sim`'s RUN_DIR/firmware/sim/: trace.csv, one burst
     per pose, and summary.json with the serial log). The plan's t = 0 is the first burst after the last "ready"
-    (before it: power-up, soft start), as `gridwalk.firmware.plan_bursts` finds it for the firmware's own check.
+    (before it: power-up, soft start): `gridwalk.simcheck.plan_bursts`.
     Channels map to joints through the profile's `[servos].channel`."""
-    from gridwalk.firmware import plan_bursts
+    from gridwalk.simcheck import plan_bursts
 
     sim_dir = Path(sim_dir)
     t, counts = plan_bursts(sim_dir / "summary.json", sim_dir / "trace.csv", profile)
