@@ -101,8 +101,10 @@ def _rpy(quat: np.ndarray) -> tuple[float, float, float]:
 
 def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None,
              start_xy_yaw=(0.0, 0.0, 0.0), zero_deg=None, stop_on_fall: bool = True,
-             until_ms: float | None = None) -> Trace:
-    """Run the commands on the model (open floor when grid_rows is None) and record every profile tick."""
+             stop_at_outcome: bool = False, until_ms: float | None = None) -> Trace:
+    """Run the commands on the model (open floor when grid_rows is None) and record every profile tick. A fall
+    ends the run; with `stop_at_outcome` so do the first obstacle contact and the body centre leaving the grid
+    (the plan's outcome is decided then: trials need not walk on)."""
     import time
 
     import mujoco
@@ -147,6 +149,8 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
     foot_sites = [model.site(f"{n.split('_')[0]}_foot_site").id for n in NAMES.feet]
     foot_r = twin.foot_radius_mm * MM
     tilt = math.radians(twin.fall_tilt_deg)
+    extent = None if grid_rows is None else (len(grid_rows[0]) * profile.cell_size_mm * MM,
+                                             len(grid_rows) * profile.cell_size_mm * MM)
 
     n_rec = (n_ctrl - 1) // per_record + 1
     t_s = np.empty(n_rec)
@@ -176,9 +180,13 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
                 tc[r] = bool(((a == torso_geom) | (b == torso_geom)).any())
                 oc[r] = bool(((obstacle[a] & robot_body[b]) | (obstacle[b] & robot_body[a])).any())
             r += 1
-            if stop_on_fall and ctrl_t[i] >= 0 and (abs(rpy[r - 1, 0]) > tilt or abs(rpy[r - 1, 1]) > tilt):
-                fell_at = ctrl_t[i] / 1000.0
-                break
+            if ctrl_t[i] >= 0:
+                if stop_on_fall and (abs(rpy[r - 1, 0]) > tilt or abs(rpy[r - 1, 1]) > tilt):
+                    fell_at = ctrl_t[i] / 1000.0
+                    break
+                if stop_at_outcome and (oc[r - 1] or (extent is not None and not (
+                        0 <= pos[r - 1, 0] <= extent[0] and 0 <= pos[r - 1, 1] <= extent[1]))):
+                    break
         data.ctrl[:] = ctrl[i]
         mujoco.mj_step(model, data, sub)
     n = r

@@ -90,26 +90,28 @@ class PlanRun:
     outcome: dict
     calls: list
     faults: dict
-    ticks: dict
+    ticks: dict | None
     trace: Trace
     twin: Twin
-    margin_mm: np.ndarray  # static-stability margin per record (-inf: fewer than three feet down)
+    margin_mm: np.ndarray | None  # static-stability margin per record (-inf: fewer than three feet down)
 
 
 def run_plan(profile: RobotProfile, plan, grid_rows: tuple[str, ...], heading: str = "Down", *,
              overrides: dict | None = None, twin: Twin | None = None, commands: Commands | None = None,
-             zero_deg=None, start_offset=(0.0, 0.0, 0.0), until_ms: float | None = None) -> PlanRun:
-    """One simulation of a whole plan on its grid (Python driver unless `commands` are given); `until_ms` stops
-    it early (plan time)."""
+             zero_deg=None, start_offset=(0.0, 0.0, 0.0), until_ms: float | None = None,
+             stop_at_outcome: bool = False, ticks: bool = True) -> PlanRun:
+    """One simulation of a whole plan on its grid (Python driver unless `commands` are given). `until_ms` stops
+    it early (plan time); `stop_at_outcome` at the first obstacle contact or on leaving the grid; `ticks=False`
+    skips the per-tick stability figures (`ticks` and `margin_mm` are then None)."""
     twin = twin if twin is not None else twin_of(profile, overrides)
     cmd = commands if commands is not None else python_commands(profile, plan)
     tr = simulate(profile, twin, cmd, grid_rows=tuple(grid_rows),
                   start_xy_yaw=start_pose(profile, grid_rows, heading, start_offset), zero_deg=_zero(zero_deg),
-                  until_ms=until_ms)
-    margin = metrics.stability_margin(tr, metrics.feet_down(tr, twin))
+                  until_ms=until_ms, stop_at_outcome=stop_at_outcome)
+    margin = metrics.stability_margin(tr, metrics.feet_down(tr, twin)) if ticks else None
     return PlanRun(metrics.plan_outcome(profile, tr, tuple(grid_rows)), metrics.per_call(tr, cmd.calls),
-                   metrics.faults(profile, twin, tr, cmd.calls), metrics.tick_summary(tr, twin, margin), tr, twin,
-                   margin)
+                   metrics.faults(profile, twin, tr, cmd.calls),
+                   metrics.tick_summary(tr, twin, margin) if ticks else None, tr, twin, margin)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -135,7 +137,9 @@ def _trial(args) -> dict:
     profile, plan, grid_rows, heading, twin, seed_seq, commands, fixed = args
     rng = np.random.default_rng(seed_seq)
     t, zero, off = sample_trial(profile, twin, rng, fixed)
-    run = run_plan(profile, plan, grid_rows, heading, twin=t, commands=commands, zero_deg=zero, start_offset=off)
+    # A trial stops once its outcome is decided (a fall, an obstacle, off the grid): its end point is that place.
+    run = run_plan(profile, plan, grid_rows, heading, twin=t, commands=commands, zero_deg=zero, start_offset=off,
+                   stop_at_outcome=True, ticks=False)
     ranged = ranges(profile)
     return {
         "outcome": run.outcome["outcome"],
