@@ -5,11 +5,12 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gridwalk.cli import main
 from gridwalk.motion import read_plan
-from gridwalk.robot import load_profile, plan_duration_s
+from gridwalk.robot import load_profile, plan_duration_s, plan_poses
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_MAP = ROOT / "examples" / "maps" / "paper_4x4.txt"
@@ -23,7 +24,7 @@ def work(tmp_path, monkeypatch):
 
 def test_plan_writes_a_route_less_run_folder(work, capsys):
     assert main(["calibrate", "plan", "--out", "cal"]) == 0
-    assert sorted(p.name for p in (work / "cal").iterdir()) == ["config.toml", "dataArray.h", "plan.json", "robot.toml"]
+    assert sorted(p.name for p in (work / "cal").iterdir()) == ["config.toml", "dataArray.h", "manifest.json", "plan.json", "robot.toml"]
     plan = json.loads((work / "cal" / "plan.json").read_text())
     assert plan["kind"] == "calibration" and plan["map"] is None and plan["actions"] == [] == plan["cells"]
     steps = [(s["primitive"], s["count"]) for s in plan["motion"]]
@@ -52,24 +53,40 @@ def test_bad_plan_input(work, capsys, args):
 
 
 def test_the_header_compiles_and_the_firmware_runs_it(work):
-    """The route-less plan builds, and the simulated UNO walks it pose for pose (stands included)."""
+    """The route-less plan builds, and the simulated UNO walks it pose for pose; while it stands, every servo
+    holds its neutral degrees plus trim (what `calibrate neutral`'s one stand call holds for good)."""
     if not shutil.which("avr-gcc") or not Path("/usr/include/simavr/sim_avr.h").is_file():
         pytest.skip("avr-gcc / simavr not installed")
-    assert main(["calibrate", "plan", "--out", "cal", "--forward", "1", "--turns", "1", "--stand-s", "1"]) == 0
+    import tomllib
+
+    from gridwalk import firmware
+    from gridwalk.robot import DEFAULT_PROFILE
+    from gridwalk.robot.kinematics import servo_deg_to_counts
+    from gridwalk.robot.profile import profile_toml, set_value
+
+    trims = [0.0] * 12
+    trims[4], trims[9] = 3.5, -2.0
+    doc = set_value(tomllib.loads(Path(DEFAULT_PROFILE).read_text()), "servos.trim_deg", trims)
+    (work / "trimmed.toml").write_text(profile_toml(doc))
+    assert main(["calibrate", "plan", "--out", "cal", "--forward", "1", "--turns", "1", "--stand-s", "1",
+                 "--profile", "trimmed.toml"]) == 0
     # host C++ reads it back
     src = work / "read.cpp"
     src.write_text('#include "dataArray.h"\n#include <cstdio>\nint main() { printf("%d %d %d %d\\n", '
                    "GW_PLAN_KIND_CALIBRATION, GW_ROUTE_LEN, GW_PLAN_LEN, gw_plan_prim[1]); }\n")
     subprocess.run(["g++", "-I", "cal", str(src), "-o", "read"], check=True)
     assert subprocess.run(["./read"], capture_output=True, text=True).stdout == "1 0 5 4\n"
-    from gridwalk import firmware
-
     firmware.build("cal", quiet=True)
     report = firmware.sim("cal", quiet=True)
     c = report["check"]
     assert c["poses"] == c["expected_poses"] and c["max_count_diff"] == 0 and c["log_ends_done"]
     log = (work / "cal" / "firmware" / "sim" / "serial.log").read_text()
     assert "step 2/5 stand x2" in log
+    prof = load_profile(work / "trimmed.toml")
+    ps = plan_poses(prof, read_plan(json.loads((work / "cal" / "plan.json").read_text())["motion"]))
+    want = servo_deg_to_counts(prof, [90.0 + t for t in trims])
+    standing = ps.counts[np.isin(ps.step, [1, 3])]
+    assert len(standing) > 10 and (standing == want).all()
 
 
 def calibrated(work, left_deg="90", forward_cm="50.6"):
@@ -121,3 +138,13 @@ def test_cell_cm_overrides_the_profiles_cell(work):
     assert main(["run", "--map", str(PAPER_MAP), "--out", "b", "--cell-cm", "60", "--profile", "cal.toml"]) == 0
     assert json.loads((work / "b" / "plan.json").read_text())["forward_multiplier"] == 12  # 600 / 50.6 = 11.86
     assert main(["run", "--map", str(PAPER_MAP), "--out", "c", "--cell-cm", "0"]) == 2
+
+
+def test_neutral_writes_a_hold_plan(work, capsys):
+    assert main(["calibrate", "neutral", "--out", "neu", "--no-build"]) == 0
+    plan = json.loads((work / "neu" / "plan.json").read_text())
+    assert plan["kind"] == "calibration" and plan["calibration"]["purpose"] == "neutral"
+    assert [(s["primitive"], s["count"]) for s in plan["motion"]] == [("stand", 1)]
+    assert "#define GW_PLAN_KIND_CALIBRATION 1" in (work / "neu" / "dataArray.h").read_text()
+    assert "Mount each horn" in capsys.readouterr().out
+    assert main(["calibrate", "neutral"]) == 2  # --out is required

@@ -40,8 +40,9 @@ def test_build_sim_flash(tmp_path, capsys):
         assert (run / "firmware" / "sim" / f).is_file(), f
     assert main(["firmware", "flash", str(run), "--port", "/dev/ttyACM0", "--dry-run"]) == 0
     cmd = capsys.readouterr().out.strip()
-    hexf = (run / "firmware" / "gridwalk.hex").resolve()
-    assert cmd == " ".join(fwmod.flash_command(hexf, "/dev/ttyACM0"))
+    # avrdude runs in the firmware folder and sees only the image's plain name (it splits -U at ':')
+    fwdir = (run / "firmware").resolve()
+    assert cmd == f"cd {fwdir} && " + " ".join(fwmod.flash_command("gridwalk.hex", "/dev/ttyACM0"))
     assert f" -b {fwmod.toolchain('BAUD_UPLOAD')} " in cmd
 
 

@@ -29,7 +29,7 @@ def test_twin_writes_its_folder(run_dir, capsys):
     assert main(["twin", str(run_dir), "--trials", "2", "--jobs", "1", "--seed", "3"]) == 0
     out = capsys.readouterr().out
     assert "twin (python driver)" in out and "2 trials (seed 3)" in out
-    assert _twin_files(run_dir) == ["trajectory.csv", "trajectory.png", "twin.json"]
+    assert _twin_files(run_dir) == ["manifest.json", "trajectory.csv", "trajectory.png", "twin.json"]
     doc = json.loads((run_dir / "twin" / "twin.json").read_text())
     for key in ("outcome", "reached_goal", "per_call", "calls", "faults", "trials", "model", "wall_seconds",
                 "simulated_seconds", "cells", "end_error_cm"):

@@ -149,7 +149,7 @@ def _round(x, nd=3):
 def cmd_twin(args) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from gridwalk.robot.twin import ranges
-    from gridwalk.runs import atomic_dir
+    from gridwalk.runs import atomic_dir, check_out_dir
     from gridwalk.sim import metrics, render
     from gridwalk.sim.drivers import python_commands
     from gridwalk.sim.model import MM, build_model
@@ -158,6 +158,7 @@ def cmd_twin(args) -> int:
 
     t_wall = time.perf_counter()
     run, profile, plan = _read_run(args.run_dir)
+    check_out_dir(run / "twin")  # a twin/ that gridwalk did not write is refused before any work
     overrides = _overrides(args.set)
     twin = twin_of(profile, overrides)
     if args.video:
@@ -216,7 +217,7 @@ def cmd_twin(args) -> int:
         "overrides": overrides,
     }
 
-    with atomic_dir(run / "twin") as out:
+    with atomic_dir(run / "twin", kind="twin", inputs=(run / "plan.json",)) as out:
         path_mm = nominal.trace.pos[nominal.trace.t_s >= 0, :2] / MM
         render.trajectory_png(out / "trajectory.png", profile, rows, plan["cells"], path_mm, doc["outcome"],
                               doc["trials"], title=f"{run.name}: {doc['outcome']} ({cmd.source} driver)"
