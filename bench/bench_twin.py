@@ -45,7 +45,7 @@ def main() -> int:
     args = ap.parse_args()
 
     from gridwalk.robot import load_profile
-    from gridwalk.sim.trials import check_dt, run_plan, run_trials
+    from gridwalk.sim.trials import call_trials, check_dt, run_plan, run_trials
 
     profile = load_profile()
     plan = paper_plan()
@@ -73,6 +73,15 @@ def main() -> int:
               f"yaw {s['yaw_deg']['mean']:+6.2f} +- {s['yaw_deg']['std']:5.2f} deg   ({s['calls']} calls; "
               f"between-trial std dx {s['between_trials_std']['dx_mm']} mm, yaw {s['between_trials_std']['yaw_deg']} deg)")
     print(f"   trials with a fault: {tr['faults']}")
+    t0 = time.perf_counter()
+    print(f"   per call on open floor, the same {args.trials} randomised robots (3 calls each, the first dropped):")
+    for prim in ("forward", "turn_left", "turn_right"):
+        c = call_trials(profile, prim, 3, args.trials, args.seed, jobs=args.jobs)
+        print(f"   {prim:10s} dx {c['dx_mm']['mean']:7.1f} +- {c['dx_mm']['std']:5.1f} mm   "
+              f"dy {c['dy_mm']['mean']:6.1f} +- {c['dy_mm']['std']:5.1f} mm   "
+              f"yaw {c['yaw_deg']['mean']:+6.2f} +- {c['yaw_deg']['std']:5.2f} deg   ({c['calls']} calls, "
+              f"{c['falls']} falls)")
+    print(f"   ({time.perf_counter() - t0:.1f} s wall)")
 
     if not args.skip_dt:
         for prims in (("forward", "turn_left", "turn_right"),):

@@ -73,6 +73,14 @@ def test_bad_input_is_one_line_and_writes_nothing(run_dir, tmp_path, capsys):
     assert "has no [twin] table" in _fails(["twin", str(bare)], capsys)
     assert not (bare / "twin").exists()
 
+    # a twin/ folder gridwalk did not write is never replaced
+    mine = tmp_path / "mine"
+    shutil.copytree(run_dir, mine, ignore=shutil.ignore_patterns("twin"))
+    (mine / "twin").mkdir()
+    (mine / "twin" / "notes.txt").write_text("my notes")
+    _fails(["twin", str(mine)], capsys)
+    assert sorted(p.name for p in (mine / "twin").iterdir()) == ["notes.txt"]
+
     # a plan made for another profile
     other = tmp_path / "other"
     shutil.copytree(run_dir, other, ignore=shutil.ignore_patterns("twin"))

@@ -228,6 +228,42 @@ def summarise_trials(results: list[dict], seed: int) -> dict:
     }
 
 
+def _call_trial(args) -> dict:
+    profile, primitive, n_calls, twin, seed_seq, fixed = args
+    t, zero, _ = sample_trial(profile, twin, np.random.default_rng(seed_seq), fixed)
+    cmd = python_commands(profile, [{"primitive": primitive, "count": n_calls}])
+    tr = simulate(profile, t, cmd, zero_deg=zero)
+    m = metrics.per_call(tr, cmd.calls)
+    return {"calls": [(c.dx_mm, c.dy_mm, c.yaw_deg) for c in m], "fell": tr.fell_at is not None,
+            "sim_s": tr.sim_s, "wall_s": tr.wall_s}
+
+
+def call_trials(profile: RobotProfile, primitive: str, n_calls: int = 3, n: int = 30, seed: int = 0, *,
+                overrides: dict | None = None, jobs: int = 1, fixed=()) -> dict:
+    """Per-call figures of one gait over n randomised robots (drawn as run_trials draws them; same seed, same
+    robots), on open floor: n_calls calls each, the first dropped (it starts from the settled stand). Returns
+    dx_mm, dy_mm, yaw_deg as mean and std over every kept call, the spread of the robots' means, and falls."""
+    twin = twin_of(profile, overrides)
+    tasks = [(profile, primitive, n_calls, twin, s, tuple(fixed)) for s in np.random.SeedSequence(seed).spawn(n)]
+    if jobs > 1 and n > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(min(jobs, n)) as pool:
+            results = list(pool.imap(_call_trial, tasks))
+    else:
+        results = [_call_trial(t) for t in tasks]
+    keep = [np.array(r["calls"][1:] if n_calls > 1 else r["calls"]).reshape(-1, 3) for r in results]
+    a = np.vstack(keep)
+    means = np.array([k.mean(axis=0) for k in keep if len(k)])
+    out = {"primitive": primitive, "n": n, "seed": seed, "calls": int(len(a)),
+           "falls": int(sum(r["fell"] for r in results)),
+           "sim_s": round(sum(r["sim_s"] for r in results), 2), "wall_s_sum": round(sum(r["wall_s"] for r in results), 2)}
+    for i, k in enumerate(("dx_mm", "dy_mm", "yaw_deg")):
+        out[k] = {"mean": round(float(a[:, i].mean()), 3), "std": round(float(a[:, i].std()), 3),
+                  "between_robots_std": round(float(means[:, i].std()), 3) if len(means) else None}
+    return out
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Numerics
 
