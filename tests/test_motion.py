@@ -5,7 +5,7 @@ from gridwalk import motion
 from gridwalk.motion import call_totals
 from gridwalk.robot import DEFAULT_PROFILE, load_profile, plan_duration_s
 
-ROBOT = load_profile(DEFAULT_PROFILE)
+ROBOT = load_profile(DEFAULT_PROFILE).with_gait_set("paper")  # the authors' gaits and their measured counts
 
 
 def plan_motion(actions, **kw):

@@ -112,6 +112,24 @@ def run_profile(run: Path) -> Path:
     return Path(DEFAULT_PROFILE)
 
 
+def run_gait_set(run: Path) -> str | None:
+    """The run's gait set: config.toml's `gait_set` (None or "profile": the profile's default)."""
+    cfg = run / "config.toml"
+    if not os.path.lexists(cfg):
+        return None
+    v = read_toml(cfg, f"run config {cfg}").get("gait_set")
+    if v is not None and not isinstance(v, str):
+        raise UserError(f"run config {cfg}: gait_set must be the name of a gait set, got {v!r:.60}")
+    return v
+
+
+def load_run_profile(run: Path):
+    """The run's robot profile (read and checked) with the run's gait set selected."""
+    from gridwalk.robot import load_profile
+
+    return load_profile(run_profile(run)).with_gait_set(run_gait_set(run))
+
+
 def run_plan(run: Path):
     """The motion plan of a run's plan.json as MotionSteps (None without one), read within bounds and checked
     (gridwalk.motion.read_plan), as a hand edit can break it."""
@@ -127,12 +145,17 @@ def run_plan(run: Path):
     return read_plan(motion, f"plan {path}: motion") if motion else None
 
 
-def export_profile_header(profile: Path, out: Path) -> None:
-    """gw_profile.h for `profile` into `out`: the robot's tables, generated, never typed."""
+def export_profile_header(profile, out: Path) -> None:
+    """gw_profile.h for `profile` (a path, or a loaded profile with its gait set) into `out`: the robot's
+    tables, generated, never typed. Refuses a gait set the servos cannot follow."""
     from gridwalk.export.robot_tables import export
-    from gridwalk.robot import load_profile
+    from gridwalk.robot import RobotProfile, load_profile
+    from gridwalk.robot.checks import refuse_unsafe_gait_set
 
-    export(load_profile(profile), out, golden=False)
+    if not isinstance(profile, RobotProfile):
+        profile = load_profile(profile)
+    refuse_unsafe_gait_set(profile)
+    export(profile, out, golden=False)
     if not (out / "gw_profile.h").is_file():
         raise UserError(f"robot export wrote no gw_profile.h into {out}")
 
@@ -251,11 +274,32 @@ def elf_sizes(elf: Path) -> Sizes:
                  sec.get(".data", 0) + sec.get(".bss", 0) + sec.get(".noinit", 0))
 
 
-def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False, force: bool = False) -> Sizes:
+_DELAY_LINE = "#define GW_START_DELAY_MS 3000\n"
+
+
+def write_sketch(sketch: Path, plan_h: bytes, profile, start_delay_ms: int = 3000) -> None:
+    """Complete a sketch folder that holds the sources: the run's dataArray.h, gw_profile.h for the run's profile
+    and gait set, and gw_config.h with the start delay, so the Arduino IDE builds exactly what `firmware build`
+    builds (no -D flags)."""
+    config = (sketch / "gw_config.h").read_text()
+    if config.count(_DELAY_LINE) != 1:
+        raise UserError(f"{firmware_dir() / SKETCH / 'gw_config.h'}: expected one line {_DELAY_LINE.strip()!r}")
+    (sketch / "gw_config.h").write_text(config.replace(_DELAY_LINE, f"#define GW_START_DELAY_MS {int(start_delay_ms)}\n"))
+    (sketch / "dataArray.h").write_bytes(plan_h)
+    export_profile_header(profile, sketch)
+
+
+def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False, force: bool = False,
+          extra_defs: str = "") -> Sizes:
+    """extra_defs: -D flags for test builds only (e.g. -DGW_TEST_HANG)."""
+    from gridwalk.robot.checks import refuse_unsafe_gait_set
+
     run = _run_dir(run_path)
     final = run / "firmware"
     plan_h = read_bytes(run / "dataArray.h", f"plan header {run / 'dataArray.h'}", limit=HEADER_MAX_BYTES)
     profile = run_profile(run)
+    loaded = load_run_profile(run)
+    refuse_unsafe_gait_set(loaded)  # before anything is written
     # Built in a private folder with a name make cannot expand, then copied into a temporary folder that
     # replaces RUN_DIR/firmware only when complete (an old simulation of an older build goes with it): a failed
     # or too large build leaves the previous one as it was.
@@ -263,10 +307,10 @@ def build(run_path: str, start_delay_ms: int = 3000, quiet: bool = False, force:
             private_dir() as priv:
         fw = _private_sources(priv)
         sketch = fw / SKETCH
-        (sketch / "dataArray.h").write_bytes(plan_h)
-        export_profile_header(profile, sketch)
+        write_sketch(sketch, plan_h, loaded, start_delay_ms)
+        # No -D for the start delay: the sketch folder's gw_config.h carries it, as the IDE would build it.
         _make(fw, [f"SKDIR={sketch}", f"BUILD={priv / 'build'}", f"PLAN_DIR={sketch}", f"PROFILE_DIR={sketch}",
-               f"START_DELAY_MS={int(start_delay_ms)}", "all"], "firmware build")
+               *([f"EXTRA_DEFS={extra_defs}"] if extra_defs else []), "all"], "firmware build")
         sizes = elf_sizes(priv / "build" / f"{SKETCH}.elf")
         check_fits(sizes)
         shutil.copytree(sketch, out / SKETCH)  # the sketch folder for the Arduino IDE
@@ -335,10 +379,10 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
     elf = out / f"{SKETCH}.elf"
     if out.is_symlink():
         raise UserError(f"{out}: is a symbolic link; gridwalk does not follow links out of a run folder")
-    from gridwalk.robot import load_profile, plan_duration_s
+    from gridwalk.robot import plan_duration_s
     from gridwalk.simcheck import check_against_plan, reproduces
 
-    profile = load_profile(run_profile(run))  # the run's files are checked before any work
+    profile = load_run_profile(run)  # the run's files are checked before any work
     plan = run_plan(run)
     if not elf.is_file() or (run / "dataArray.h").stat().st_mtime > elf.stat().st_mtime:
         build(run_path, quiet=quiet)
@@ -367,6 +411,36 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
         if not ok:
             raise UserError(f"simulated firmware does not reproduce the plan (see {out / 'sim' / 'check.json'})")
     return report
+
+
+def arduino_builder_command(sketch: Path, build_path: Path) -> list[str]:
+    """The Arduino IDE's build of a sketch folder (Debian's arduino-builder), the line of toolchain.mk."""
+    facts = _toolchain_lines(firmware_dir() / "toolchain.mk")
+    values = {"BUILD_PATH": build_path, "INO": sketch / f"{SKETCH}.ino"}
+    return [_expand(word, facts, values) for word in facts["ARDUINO_BUILDER"].split()]
+
+
+def sketch(run_path: str, out: str, start_delay_ms: int = 3000, quiet: bool = False, force: bool = False) -> Path:
+    """OUT/gridwalk/: the run's complete Arduino sketch folder, not compiled (for Arduino IDE users without
+    avr-gcc). The IDE needs the folder named like the .ino, hence the subfolder."""
+    from gridwalk.robot.checks import refuse_unsafe_gait_set
+
+    run = _run_dir(run_path)
+    plan_h = read_bytes(run / "dataArray.h", f"plan header {run / 'dataArray.h'}", limit=HEADER_MAX_BYTES)
+    loaded = load_run_profile(run)
+    refuse_unsafe_gait_set(loaded)
+    if os.path.lexists(out) and not Path(out).is_dir():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    final = Path(out) / SKETCH
+    with atomic_dir(final, kind="sketch", force=force) as tmp, private_dir() as priv:
+        src = _private_sources(priv) / SKETCH
+        write_sketch(src, plan_h, loaded, start_delay_ms)
+        for f in sorted(src.iterdir()):
+            shutil.copyfile(f, tmp / f.name)
+    if not quiet:
+        print(f"wrote {final}/ ({SKETCH}.ino, dataArray.h, gw_profile.h, gw_config.h with a start delay of "
+              f"{start_delay_ms} ms): open {final / (SKETCH + '.ino')} in the Arduino IDE, board Arduino Uno")
+    return final
 
 
 def flash_command(hex_path: Path, port: str, baud: int | None = None) -> list[str]:
@@ -454,10 +528,20 @@ def flash(run_path: str, port: str, baud: int | None = None, dry_run: bool = Fal
 # ---------------------------------------------------------------------------------------------------------
 # CLI
 
+def _check_delay(ms: int) -> None:
+    if not -1 <= ms <= 3_600_000:
+        raise UserError(f"--start-delay-ms: {ms} is out of range (want -1..3600000)")
+
+
 def _cmd_build(args) -> int:
-    if not -1 <= args.start_delay_ms <= 3_600_000:
-        raise UserError(f"--start-delay-ms: {args.start_delay_ms} is out of range (want -1..3600000)")
+    _check_delay(args.start_delay_ms)
     build(args.run_dir, start_delay_ms=args.start_delay_ms, force=args.force)
+    return 0
+
+
+def _cmd_sketch(args) -> int:
+    _check_delay(args.start_delay_ms)
+    sketch(args.run_dir, args.out, start_delay_ms=args.start_delay_ms, force=args.force)
     return 0
 
 
@@ -534,6 +618,14 @@ def register(subparsers) -> None:
     b.add_argument("--force", action="store_true",
                    help="replace RUN_DIR/firmware even if it holds files gridwalk did not write")
     b.set_defaults(func=_cmd_build)
+    k = sub.add_parser("sketch", help="write the run's complete Arduino sketch folder to OUT/gridwalk/ (no compiling)")
+    k.add_argument("run_dir", metavar="RUN_DIR")
+    k.add_argument("--out", required=True, help="folder to write the sketch folder gridwalk/ into")
+    k.add_argument("--start-delay-ms", type=int, default=3000,
+                   help="neutral wait before the plan starts (a serial 'start' line starts earlier; -1: wait for it)")
+    k.add_argument("--force", action="store_true",
+                   help="replace OUT/gridwalk even if it holds files gridwalk did not write")
+    k.set_defaults(func=_cmd_sketch)
     s = sub.add_parser("sim", help="run the built firmware in simavr; trace and log into RUN_DIR/firmware/sim/")
     s.add_argument("run_dir", metavar="RUN_DIR")
     s.add_argument("--limit-ms", type=float, default=None, help="simulated time limit (default: plan time + margin)")
@@ -553,6 +645,6 @@ def register(subparsers) -> None:
     f.set_defaults(func=_cmd_flash)
 
     def _no_sub(args) -> int:
-        raise UserError("firmware: choose a command: build, sim or flash (see gridwalk firmware --help)")
+        raise UserError("firmware: choose a command: build, sketch, sim or flash (see gridwalk firmware --help)")
 
     fw.set_defaults(func=_no_sub)

@@ -1,4 +1,5 @@
 """The robot profile: the paper robot's figures, and bad profiles refused with the field named."""
+import copy
 import math
 import re
 from dataclasses import replace
@@ -39,12 +40,27 @@ def test_paper_robot_matches_robot_md():
     assert s.sign == (1, 1, -1, -1, -1, 1, -1, -1, -1, 1, 1, 1)
     assert s.neutral_deg == (90.0,) * 12 and s.trim_deg == (0.0,) * 12
     assert (p.pwm.i2c_address, p.pwm.frequency_hz, p.pwm.count_0deg, p.pwm.count_180deg) == (0x40, 60, 150, 600)
-    gp = p.gait
-    assert (gp.step_length_mm, gp.lift_height_mm, gp.turn_angle_deg) == (70, 30, 20)
-    assert (gp.body_move_ms, gp.foot_sub_move_ms) == (500, 100)
-    assert p.turn_calls_per_90 == (10, 9)
-    assert p.forward_multiplier == 9
+    # The authors' gaits are the "paper" set; the shipped default is "standard" (servo speed, exact reach).
+    gp = p.with_gait_set("paper").gait
+    assert (gp.step_length_mm, gp.lift_height_mm, gp.turn_angle_deg, gp.lean_mm) == (70, 30, 20, 20)
+    assert (gp.body_move_ms, gp.foot_sub_move_ms, gp.touchdown_hold_ms, gp.ik) == (500, 100, 0, "paper")
+    assert not gp.servo_limits
+    assert p.with_gait_set("paper").turn_calls_per_90 == (10, 9)
+    assert p.with_gait_set("paper").forward_multiplier == 9
     assert p.cell_size_mm == 455
+
+
+def test_servo_speed_and_shipped_gait_set():
+    p = load_profile()
+    assert p.servos.max_speed_deg_s == 600 and p.servos.load_derating == 0.7
+    assert p.servos.speed_limit_deg_s == pytest.approx(420)
+    assert p.gait_set_names == ("standard", "paper") and p.gait_set == "standard" and p.ik == "exact"
+    gp = p.gait
+    assert gp.servo_limits and (gp.turn_angle_deg, gp.turn_lean, gp.lean_mm) == (14, 12, 14)
+    assert gp.touchdown_hold_ms == 40
+    # Estimated from the authors' counts, scaled by the nominal turn (20 / 14), until measured.
+    assert p.turn_calls_per_90 == (14, 13) and p.forward_multiplier == 9
+    assert p.with_gait_set("profile") == p and p.with_gait_set(None) == p
 
 
 def _data():
@@ -71,6 +87,14 @@ def _set(data, dotted, value):
 _DELETE = object()
 
 BAD = [
+    ("servos.max_speed_deg_s", {"value": 900.0, "range": [500.0, 750.0], "source": "x"},
+     r"\[servos\]\.max_speed_deg_s = 900.0 is outside its stated range"),
+    ("servos.load_derating", 1.5, r"\[servos\]\.load_derating must be <= 1"),
+    ("ik", "approx", r"ik must be one of 'paper', 'exact'"),
+    ("gait.sets.paper.ik", "x", r"\[gait\.sets\.paper\]\.ik must be one of"),
+    ("gait.sets.paper.wobble", 1, r"\[gait\.sets\.paper\]\.wobble is not a known field"),
+    ("gait.turn_angle_deg", 20.0, r"gait set 'standard'.*turn_left.*unreachable for leg"),
+    ("gait.servo_limits", "yes", r"\[gait\]\.servo_limits must be true or false"),
     ("geometry.segment_mm", _DELETE, r"\[geometry\]\.segment_mm is missing"),
     ("geometry.segment_mm", "50", r"\[geometry\]\.segment_mm must be a number"),
     ("geometry.segment_mm", -1.0, r"\[geometry\]\.segment_mm must be > 0"),
@@ -110,7 +134,7 @@ BAD = [
     ("calibration.forward_multiplier", 0, r"\[calibration\]\.forward_multiplier must be >= 1"),
     ("calibration.turn_calls_per_90_left", _DELETE, r"\[calibration\]\.turn_calls_per_90_left is missing"),
     ("calibration.cell_size_mm", 0.0, r"\[calibration\]\.cell_size_mm must be > 0"),
-    ("schema", 3, r"schema must be 1\.\.2, got 3"),
+    ("schema", 4, r"schema must be 1\.\.3, got 4"),
     ("schema", "2", r"schema must be an integer"),
     ("schema", _DELETE, r"schema is missing"),
     ("pwm.oscillator_hz.value", 31_000_000, r"\[pwm\]\.oscillator_hz = 31000000 is outside its stated range"),
@@ -191,7 +215,42 @@ def test_cli_prints_the_migration_note(tmp_path, capsys):
     assert main(["robot", "show", str(_write(tmp_path, data))]) == 0
     err = capsys.readouterr().err.splitlines()
     assert err == [f"note: robot profile {tmp_path / 'robot.toml'}: schema 1 -> 2: [pwm].oscillator_hz = "
-                   f"25000000 (the schema 1 default)"]
+                   f"25000000 (the schema 1 default)",
+                   f"note: robot profile {tmp_path / 'robot.toml'}: schema 2 -> 3"]
+
+
+def _schema_2(doc: dict) -> dict:
+    """The shipped profile as schema 2 wrote it: no servo speed, no IK choice, one gait of the authors'."""
+    doc = copy.deepcopy(doc)
+    doc["schema"] = 2
+    del doc["ik"]
+    for key in ("max_speed_deg_s", "load_derating"):
+        del doc["servos"][key]
+    g = doc["gait"]
+    for key in ("name", "servo_limits", "turn_lean_mm", "touchdown_hold_ms", "sets"):
+        del g[key]
+    g["lean_mm"], g["turn_angle_deg"] = 20.0, 20.0
+    return doc
+
+
+def test_schema_2_files_keep_their_gaits_but_not_for_the_robot(tmp_path):
+    """A schema 2 profile (every run folder made before the servo speed) still loads, with the paper's IK and
+    its gaits as written; they are marked not servo-safe, so firmware build refuses them with a reason."""
+    from gridwalk.robot import gait_duration_s
+    from gridwalk.robot.checks import refuse_unsafe_gait_set
+
+    path = _write(tmp_path, _schema_2(_data()))
+    with pytest.warns(ProfileNote) as notes:
+        p = load_profile(path)
+    text = " ".join(str(n.message) for n in notes)
+    for words in ('ik = "paper"', "[servos].max_speed_deg_s = 600", "[servos].load_derating = 0.7",
+                  "[gait].servo_limits = false"):
+        assert words in text
+    assert p.ik == "paper" and not p.gait.servo_limits and p.gait_set_names == ("standard",)
+    assert gait_duration_s(p, "forward") == pytest.approx(4.9) and gait_duration_s(p, "turn_left") == 2.7
+    with pytest.raises(UserError, match="gait set 'standard' is not for the robot: gait 'forward': 20 of 29 moves "
+                                        "faster than the servos' 420 deg/s"):
+        refuse_unsafe_gait_set(p)
 
 
 def test_schema_2_states_every_robot_number(tmp_path):
@@ -206,18 +265,18 @@ def test_sources_and_ranges_are_data_and_survive_a_rewrite(tmp_path):
     p = load_profile()
     osc = p.about("pwm.oscillator_hz")
     assert osc.range == (23_000_000, 27_000_000) and "datasheet" in osc.source
-    assert p.about("gait.lean_mm") is None  # a plain number states neither
+    assert p.about("gait.tick_ms") is None  # a plain number states neither
     doc = _data()
     assert tomllib.loads(profile_toml(doc)) == doc
     # A tool writes a measured value back: its new source is stated, every other one kept.
     doc2 = set_value(doc, "calibration.forward_multiplier", 11, source="measured 2026-12-15, 3 runs")
-    doc2 = set_value(doc2, "gait.lean_mm", 18.0, range=(10.0, 30.0))
+    doc2 = set_value(doc2, "gait.tick_ms", 20, range=(10.0, 30.0))
     path = tmp_path / "robot.toml"
     path.write_text(profile_toml(doc2))
     q = load_profile(path)
     assert q.forward_multiplier == 11
     assert q.about("calibration.forward_multiplier").source == "measured 2026-12-15, 3 runs"
-    assert q.about("gait.lean_mm") == Provenance("", (10.0, 30.0)) and q.gait.lean_mm == 18.0
+    assert q.about("gait.tick_ms") == Provenance("", (10.0, 30.0)) and q.gait.tick_ms == 20
     assert q.about("pwm.oscillator_hz") == osc
     assert doc == _data()  # set_value copies
 
@@ -239,3 +298,11 @@ def test_profile_is_hashable_and_trim_is_checked():
     assert q.servos.trim_deg == (1.5,) * 12 and p.servos.trim_deg == (0.0,) * 12
     with pytest.raises(UserError, match=r"trim_deg\[0\]"):
         p.with_trim([90.0] + [0.0] * 11)
+
+
+def test_prescale_out_of_range_is_refused(tmp_path):
+    data = _data()
+    data["pwm"]["oscillator_hz"] = {"value": 27_000_000, "range": [23_000_000, 27_000_000], "source": "x"}
+    data["pwm"]["frequency_hz"] = 24.0
+    with pytest.raises(UserError, match=r"\[pwm\]\.frequency_hz needs a PCA9685 prescale of 274"):
+        load_profile(_write(tmp_path, data))

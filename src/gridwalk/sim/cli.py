@@ -67,8 +67,8 @@ def _overrides(items: list[str]) -> dict:
 
 def _read_run(run_path: str):
     """(run folder, profile, plan.json) with every consistency check a user can fail."""
-    from gridwalk.firmware import run_profile
-    from gridwalk.robot import gait_duration_s, load_profile
+    from gridwalk.firmware import load_run_profile
+    from gridwalk.robot import gait_duration_s
 
     run = Path(run_path)
     if not run.is_dir():
@@ -91,7 +91,7 @@ def _read_run(run_path: str):
     from gridwalk.motion import read_plan
 
     plan["motion"] = read_plan(plan["motion"], f"{pj}: motion")
-    profile = load_profile(run_profile(run))
+    profile = load_run_profile(run)  # with the run's gait set
     if profile.twin is None:
         raise UserError(f"robot profile {profile.source}: has no [twin] table (the twin needs its masses, "
                         f"friction, servo and contact figures; copy them from the shipped profile)")
