@@ -29,6 +29,7 @@ demo: apt venv
 	$(BIN)/gridwalk firmware build runs/paper
 	$(BIN)/gridwalk firmware sim runs/paper
 	$(BIN)/gridwalk twin runs/paper --firmware
+	$(BIN)/gridwalk report runs/paper
 
 test: apt venv
 	$(BIN)/python -m pytest tests
