@@ -28,6 +28,7 @@ demo: apt venv
 	$(BIN)/gridwalk run examples/paper_4x4.toml --out runs/paper
 	$(BIN)/gridwalk firmware build runs/paper
 	$(BIN)/gridwalk firmware sim runs/paper
+	$(BIN)/gridwalk twin runs/paper --firmware
 	$(BIN)/gridwalk report runs/paper
 
 test: apt venv
@@ -37,6 +38,7 @@ bench: venv
 	$(BIN)/python bench/bench_run.py
 	$(BIN)/python bench/bench_maps.py
 	$(BIN)/python bench/bench_scale.py
+	$(BIN)/python bench/bench_twin.py
 
 # 1000 fault-injected streams into the virtual robot (about an hour on 2 cores; docs/benchmarks.md)
 bench-link: apt venv

@@ -244,6 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     from gridwalk.calibrate import cli as calibrate_cli
     from gridwalk.report import cli as report_cli
     from gridwalk.robot import cli as robot_cli
+    from gridwalk.sim import cli as twin_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
@@ -252,6 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     from gridwalk.link import cli as link_cli
 
     link_cli.register(sub)
+    twin_cli.register(sub)
     return p
 
 
@@ -298,7 +300,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware, stream, twin or report (see gridwalk --help)")
         code = int(args.func(args) or 0)
         sys.stdout.flush()
         return code
