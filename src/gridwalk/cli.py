@@ -265,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     firmware.register(sub)
     calibrate_cli.register(sub)
     report_cli.register(sub)
+    from gridwalk.link import cli as link_cli
+
+    link_cli.register(sub)
     return p
 
 
@@ -311,7 +314,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware or report (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
         code = int(args.func(args) or 0)
         sys.stdout.flush()
         return code
