@@ -21,6 +21,7 @@ from gridwalk.learn.qlearning import EPISODE_KINDS, INITS, TIES, QLearningConfig
 from gridwalk.motion import CLOCKWISE, COUNTS, MODES
 
 AUTO = "auto"
+LEARNERS = ("compiled", "gymnasium")
 PROFILE = "profile"
 MAP_NAMES = ", ".join(BUILTIN_MAPS)
 
@@ -136,6 +137,13 @@ class RunConfig:
     time_limit: int | str = setting(AUTO, f"steps of one try inside a block, or auto: at least {_Q.time_limit} "
                                     "(Gymnasium's) and 4 x the shortest route", _STEPS)
     slippery: bool = setting(False, "slippery moves as Gymnasium's is_slippery: true/false", Bool())
+    restart_where_fell: bool = setting(_Q.restart_where_fell, "in a block, a try after a fall into a hole starts "
+                                       "from the cell the agent fell from, not from S (auto's directed learner "
+                                       "does this)", Bool())
+    replay: bool = setting(_Q.replay, "replay each try once, last transition first (auto's directed learner "
+                           "does this)", Bool())
+    learner: str = setting("compiled", "training loop: compiled, or gymnasium (the same algorithm through "
+                           "Gymnasium's API, slow; needs gridwalk[gym])", Choice(LEARNERS))
     # motion
     motion: str = setting(MODES[0], f"motion plan mode: {' or '.join(MODES)}", Choice(MODES))
     heading: str = setting("Down", f"start heading: {', '.join(CLOCKWISE)}", Choice(CLOCKWISE))
@@ -165,11 +173,16 @@ def validate(cfg: RunConfig) -> RunConfig:
     return checked
 
 
-def load_toml(path: str) -> dict:
-    """A config file -> {field: value}, relative paths made relative to the file's folder."""
+def load_toml(path: str, tables: tuple[str, ...] = ()) -> dict:
+    """A config file -> {field: value}, relative paths made relative to the file's folder. `tables` are
+    sections the caller reads itself (batch: `sweep`); they are left out."""
     p = Path(path)
     data = read_toml(p, f"config {path}")
+    for t in tables:
+        data.pop(t, None)
     unknown = sorted(set(data) - set(FIELD_NAMES))
+    if unknown == ["sweep"]:
+        raise UserError(f"config {path}: a [sweep] table is read by `gridwalk batch`, not by `gridwalk run`")
     if unknown:
         raise UserError(f"config {path}: unknown key {unknown[0]!r} (known: {', '.join(FIELD_NAMES)})")
     base = p.resolve().parent
@@ -183,9 +196,9 @@ def load_toml(path: str) -> dict:
     return data
 
 
-def resolve(config_file: str | None, overrides: dict) -> RunConfig:
+def resolve(config_file: str | None, overrides: dict, tables: tuple[str, ...] = ()) -> RunConfig:
     """Defaults <- config file <- flags (None in overrides = not given)."""
-    values = load_toml(config_file) if config_file else {}
+    values = load_toml(config_file, tables) if config_file else {}
     values.update({k: v for k, v in overrides.items() if v is not None})
     return validate(RunConfig(**values))
 
