@@ -287,7 +287,16 @@ def check_out(profile_in: Path, out: Path) -> None:
 
 
 def write_text_atomic(out: Path, text: str) -> None:
-    from gridwalk.runs import write_file_atomic
+    """One file, complete or not at all: a temporary sibling renamed over it."""
+    import tempfile
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_file_atomic(out, text.encode("utf-8"))
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
