@@ -19,7 +19,7 @@ def test_the_notebook_executes(tmp_path):
     nb = nbformat.read(NOTEBOOK, as_version=4)
     NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    assert "actions: Down Down Right Down Right Right" in text and "heading mode: 342.9 s" in text
+    assert "actions: Down Down Right Down Right Right" in text and "heading mode: 461.9 s" in text
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {})]
     assert len(images) == 3
     assert (tmp_path / "runs" / "paper_walkthrough" / "report" / "report.html").is_file()

@@ -16,6 +16,12 @@ travel as a fraction of the call's 1.5 step lengths, 105 mm nominal):
 Reverse creep is its mirror image in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
 paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
 rotate the body by f with all feet planted. The right turn is its mirror image in y.
+
+Servo speed (a gait set with `servo_limits`): a move whose fastest servo would turn faster than the profile's
+derated `speed_limit_deg_s` is lengthened to the next whole tick that keeps it within the limit (speed is judged
+over a move: the interpolation is linear in servo degrees, so every tick of it steps the same amount), and a
+foot's "lower" is followed by a `touchdown_hold_ms` hold so it lands before the next foot lifts. A set without
+`servo_limits` (the authors' `paper` timing) keeps its moves as written.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ import numpy as np
 
 from gridwalk.errors import UserError
 from gridwalk.primitives import PRIMITIVES
-from gridwalk.robot.kinematics import neutral_feet
+from gridwalk.robot.kinematics import joint_to_servo_deg, neutral_feet, solve, theta0
 from gridwalk.robot.profile import RobotProfile
 
 GAIT_NAMES: tuple[str, ...] = PRIMITIVES + ("stand",)
@@ -40,6 +46,11 @@ _SHORT = ("LF", "LR", "RF", "RR")
 # the half-step moves (19.4 mm; even fifths give 8.7 mm: the body is too far forward when a front leg lifts).
 CREEP_BODY = (0.075, 0.3, 0.7, 0.925, 1.0)
 
+# Move tables hold feet offsets in steps of 1/64 mm: the firmware stores them as int16 (half the flash of
+# float, +-512 mm), and k / 64 is exact in float32, in double and in the 6 decimals of the golden files, so
+# Python, the header and the UNO hold the very same numbers.
+FEET_STEPS_PER_MM = 64
+
 
 @dataclass(frozen=True)
 class Gait:
@@ -49,6 +60,14 @@ class Gait:
     feet: np.ndarray  # (M, 3, 4) float mm, offsets from the neutral stance
     ms: np.ndarray  # (M,) int
     labels: tuple[str, ...]  # what each move does, for tables and logs
+    base_ms: np.ndarray | None = None  # (M,) move times as the gait set writes them, before lengthening
+
+    @property
+    def lengthened(self) -> tuple[int, ...]:
+        """Indices of the moves lengthened to the servo speed limit."""
+        if self.base_ms is None:
+            return ()
+        return tuple(int(i) for i in np.flatnonzero(self.ms != self.base_ms))
 
     @property
     def duration_ms(self) -> int:
@@ -80,9 +99,9 @@ class _Builder:
         return np.vstack([local - self.corner, self.lift[None, :]])
 
     def _emit(self, ms: int, label: str) -> None:
-        # Tables are kept to 1 um: the last move is exactly the neutral stance, and the header and golden
+        # Tables are kept to 1/64 mm: the last move is exactly the neutral stance, and the header and golden
         # files carry the very numbers Python plays.
-        self.feet.append(np.round(self._offsets(), 6) + 0.0)
+        self.feet.append(np.round(self._offsets() * FEET_STEPS_PER_MM) / FEET_STEPS_PER_MM + 0.0)
         self.ms.append(int(ms))
         self.labels.append(label)
 
@@ -99,6 +118,8 @@ class _Builder:
         self._emit(t, f"move {_SHORT[leg]}")
         self.lift[leg] = 0.0
         self._emit(t, f"lower {_SHORT[leg]}")
+        if self.p.gait.touchdown_hold_ms > 0:
+            self._emit(self.p.gait.touchdown_hold_ms, f"hold {_SHORT[leg]}")
 
     def gait(self, name: str) -> Gait:
         return Gait(name, np.array(self.feet), np.array(self.ms, dtype=np.int64), tuple(self.labels))
@@ -130,7 +151,7 @@ def _forward(profile: RobotProfile) -> Gait:
 def _turn_left(profile: RobotProfile) -> Gait:
     g = profile.gait
     f = math.radians(g.turn_angle_deg)
-    e = g.lean_mm
+    e = g.turn_lean
     b = _Builder(profile)
     # The paper's turn position: each foot at body_radius * (cos, sin)(phi_i + f), phi_i its corner angle.
     r = profile.geometry.body_radius_mm
@@ -167,7 +188,7 @@ def _mirror(gait: Gait, name: str, axis: int) -> Gait:
             labels.append(f"{word} {'right' if rest == 'left' else 'left'}")
         else:
             labels.append(lab)
-    return Gait(name, feet, gait.ms.copy(), tuple(labels))
+    return Gait(name, feet, gait.ms.copy(), tuple(labels), None if gait.base_ms is None else gait.base_ms.copy())
 
 
 def _stand(profile: RobotProfile) -> Gait:
@@ -179,13 +200,40 @@ def _stand(profile: RobotProfile) -> Gait:
 def _build(profile: RobotProfile) -> dict[str, Gait]:
     fwd = _forward(profile)
     left = _turn_left(profile)
-    return {
+    table = {
         "forward": fwd,
         "reverse": _mirror(fwd, "reverse", 0),
         "turn_left": left,
         "turn_right": _mirror(left, "turn_right", 1),
         "stand": _stand(profile),
     }
+    if profile.gait.servo_limits:
+        table = {n: _speed_limited(profile, g) for n, g in table.items()}
+    return table
+
+
+def _move_degrees(profile: RobotProfile, g: Gait) -> np.ndarray:
+    """(M + 1, 12) servo degrees: the neutral pose every gait starts from, then each move's target."""
+    neutral = joint_to_servo_deg(profile, theta0(profile))[0]
+    return np.vstack([neutral[None, :], solve(profile, g.feet).deg])
+
+
+def move_speeds(profile: RobotProfile, g: Gait) -> np.ndarray:
+    """(M,) deg/s: the fastest servo of each move (its largest change over the move's time)."""
+    deg = _move_degrees(profile, g)
+    return np.abs(np.diff(deg, axis=0)).max(axis=1) * 1000.0 / g.ms
+
+
+def _speed_limited(profile: RobotProfile, g: Gait) -> Gait:
+    """The gait with every move lengthened, to whole ticks, until no servo exceeds the speed limit."""
+    tick = profile.gait.tick_ms
+    limit = profile.servos.speed_limit_deg_s
+    step = np.abs(np.diff(_move_degrees(profile, g), axis=0)).max(axis=1)  # deg
+    need = step * 1000.0 / limit  # ms
+    # 1e-9: a move exactly at the limit stays; the firmware allows itself 0.5 % for float rounding.
+    lengthened = tick * np.ceil(need / tick - 1e-9).astype(np.int64)
+    ms = np.where(g.ms * (1 + 1e-12) < need, lengthened, g.ms).astype(np.int64)
+    return Gait(g.name, g.feet, ms, g.labels, g.ms.copy())
 
 
 @lru_cache(maxsize=32)

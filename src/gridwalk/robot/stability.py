@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gridwalk.robot.gaits import gait
-from gridwalk.robot.kinematics import fk_offsets, neutral_feet, servo_deg_to_joint
+from gridwalk.robot.kinematics import fk_exact, neutral_feet, servo_deg_to_joint
 from gridwalk.robot.poses import expand_call
 from gridwalk.robot.profile import RobotProfile
 
@@ -50,8 +50,10 @@ def support_margin(xy: np.ndarray, planted: np.ndarray) -> float:
 class Stability:
     """Static stability of one gait call. Margins are the body centre's distance inside the support polygon
     (mm); `keyframe_margin_mm` over the commanded move targets, `tick_margin_mm` over every tick's feet from
-    FK of the interpolated servo degrees. `max_lifted` is the most feet up at once; `planted_z_mm` the largest
-    |z| of a foot that counts as planted (servo-space interpolation bends the foot path between targets)."""
+    the exact linkage's FK of the interpolated servo degrees (where the feet physically are, whichever IK
+    drove them). `max_lifted` is the most feet up at once; `planted_z_mm` the largest |z| of a foot that counts
+    as planted (servo-space interpolation bends the foot path between targets, and the paper IK misplaces
+    sideways feet)."""
 
     keyframe_margin_mm: float
     tick_margin_mm: float
@@ -64,7 +66,7 @@ def gait_stability(profile: RobotProfile, name: str, lift_tol_mm: float = 2.0) -
     corner = neutral_feet(profile)[:2]
     key = min(support_margin(corner + f[:2], f[2] <= 0) for f in g.feet)
     _, deg = expand_call(profile, g)
-    feet = fk_offsets(profile, servo_deg_to_joint(profile, deg))
+    feet = fk_exact(profile, servo_deg_to_joint(profile, deg))
     lifted = feet[:, 2, :] > lift_tol_mm
     tick = min(support_margin(corner + f[:2], ~up) for f, up in zip(feet, lifted))
     planted_z = float(np.abs(np.where(lifted, 0.0, feet[:, 2, :])).max())
