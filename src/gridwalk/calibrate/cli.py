@@ -16,6 +16,17 @@ def _profile_path(arg: str | None) -> Path:
     return Path(arg) if arg else Path(DEFAULT_PROFILE)
 
 
+def _gait_set(profile, name: str | None):
+    """(the profile walking with gait set `name`, the name to record: "" for the default set)."""
+    if not name:
+        return profile, ""
+    names = profile.gait_set_names
+    if name not in names:
+        raise UserError(f"--gait-set: {name!r} is not a gait set of robot profile {profile.source} "
+                        f"(known: {', '.join(names)})")
+    return profile.with_gait_set(name), ("" if name == names[0] else name)
+
+
 def _cmd_plan(args) -> int:
     from gridwalk.calibrate.runplan import calibration_plan, write_calibration_run
     from gridwalk.robot import load_profile
@@ -23,9 +34,9 @@ def _cmd_plan(args) -> int:
 
     check_out_dir(args.out)
     prof_path = _profile_path(args.profile)
-    profile = load_profile(prof_path)
+    profile, gait_set = _gait_set(load_profile(prof_path), args.gait_set)
     plan = calibration_plan(profile, args.forward, args.turns, args.stand_s)
-    write_calibration_run(args.out, prof_path, plan)
+    write_calibration_run(args.out, prof_path, plan, gait_set)
     c = plan["calibration"]
     print(f"calibration plan: forward x{c['forward_calls']}, stand {c['stand_seconds']:g} s, turn left "
           f"x{c['turn_calls']}, stand {c['stand_seconds']:g} s, turn right x{c['turn_calls']} "
@@ -93,7 +104,7 @@ def _cmd_fit(args) -> int:
     prof_path = _profile_path(args.profile)
     out = Path(args.out)
     fitmod.check_out(prof_path, out)
-    profile = load_profile(prof_path)
+    profile, gait_set = _gait_set(load_profile(prof_path), args.gait_set)
     m = fitmod.Measurements(args.forward_cm, args.forward_calls, args.left_deg, args.left_calls, args.right_deg,
                             args.right_calls, args.lateral_cm, args.resolution_cm, args.resolution_deg,
                             args.date or "").checked()
@@ -102,7 +113,8 @@ def _cmd_fit(args) -> int:
     cell_mm = profile.cell_size_mm if args.cell_cm is None else 10.0 * args.cell_cm
     actions, cells, heading = _route_of(args.plan)
     f = fitmod.fit(m, cell_mm, actions, heading, cells)
-    text = fitmod.calibrated_profile_text(read_text(prof_path, f"robot profile {prof_path}"), f, prof_path.name)
+    text = fitmod.calibrated_profile_text(read_text(prof_path, f"robot profile {prof_path}"), f, prof_path.name,
+                                          gait_set)
     check_profile(parse_profile(tomllib.loads(text), str(out)))  # the copy must load as a robot profile
     for line in fitmod.describe(f):
         print(line)
@@ -146,6 +158,7 @@ def register(subparsers) -> None:
     p.add_argument("--turns", type=int, default=10, help="turn calls each way (default 10)")
     p.add_argument("--stand-s", type=float, default=5.0, help="seconds of standing after each part (default 5)")
     p.add_argument("--profile", default=None, help="robot profile TOML (default: the paper's quadruped)")
+    p.add_argument("--gait-set", default=None, help="the profile's gait set to calibrate (default: its default set)")
     p.set_defaults(func=_cmd_plan)
 
     f = sub.add_parser("fit", help="measured distance and yaw -> a calibrated copy of the profile (--out)")
@@ -164,6 +177,8 @@ def register(subparsers) -> None:
     f.add_argument("--plan", default=None, metavar="RUN_DIR", help="predict the end-point error of this run's "
                    "route (a run folder or plan.json; default the paper's route)")
     f.add_argument("--profile", default=None, help="the robot profile to calibrate (default: the paper's)")
+    f.add_argument("--gait-set", default=None, help="the gait set the run was walked with (default: the "
+                   "profile's default set; another set's counts go into its [gait.sets.NAME] table)")
     f.add_argument("--out", required=True, help="the calibrated profile to write (never the input)")
     f.add_argument("--json", action="store_true", help="also print the fit as JSON")
     f.set_defaults(func=_cmd_fit)

@@ -173,16 +173,11 @@ def _num(x: float) -> float:
     return round(float(x), 6) + 0.0
 
 
-def calibration_table(f: Fit, old: dict, source_name: str) -> str:
-    """The new [calibration] table as TOML text, every value with its source (and the range its reading
-    allows, for the measured ones). Keys of the old table this module does not write are kept."""
-    from gridwalk.robot.profile import _toml_key, _toml_value
-
-    m, pc, on = f.m, f.per_call, f.m.on or date.today().isoformat()
-    rc, rd = m.resolution_cm, m.resolution_deg
-    n_f, n_l, n_r = m.forward_calls, m.left_calls, m.right_calls
+def count_values(f: Fit) -> dict:
+    """The three whole call counts of a fit, each with its source."""
+    pc, on = f.per_call, f.m.on or date.today().isoformat()
     fit_src = f"gridwalk calibrate fit {on}"
-    values = {
+    return {
         "turn_calls_per_90_left": {"value": f.turn_calls[0], "source": (
             f"{fit_src}: 90 / {pc.left_deg:.3f} deg per call = {f.calls_per_90[0]:.3f}, nearest whole")},
         "turn_calls_per_90_right": {"value": f.turn_calls[1], "source": (
@@ -190,6 +185,21 @@ def calibration_table(f: Fit, old: dict, source_name: str) -> str:
         "forward_multiplier": {"value": f.multiplier, "source": (
             f"{fit_src}: {f.cell_mm:g} mm cell / {pc.forward_mm:.3f} mm per call = {f.calls_per_cell:.3f}, "
             "nearest whole")},
+    }
+
+
+def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "") -> str:
+    """The new [calibration] table as TOML text, every value with its source (and the range its reading
+    allows, for the measured ones). Keys of the old table this module does not write are kept. Measured with
+    another gait set than the default (`gait_set`), the counts go to that set's table and these keep theirs."""
+    from gridwalk.robot.profile import _toml_key, _toml_value
+
+    m, pc, on = f.m, f.per_call, f.m.on or date.today().isoformat()
+    rc, rd = m.resolution_cm, m.resolution_deg
+    n_f, n_l, n_r = m.forward_calls, m.left_calls, m.right_calls
+    fit_src = f"gridwalk calibrate fit {on}"
+    values = {
+        **({} if gait_set else count_values(f)),
         "cell_size_mm": {"value": _num(f.cell_mm), "source": f"{fit_src}: the floor's cell"},
         "forward_mm_per_call": {
             "value": _num(pc.forward_mm),
@@ -209,6 +219,7 @@ def calibration_table(f: Fit, old: dict, source_name: str) -> str:
             "source": f"measured {on}: {m.lateral_cm:+g} cm sideways over {n_f} forward calls (+ = left)"},
         "measured_on": on,
         "measured_calls": {"value": [n_f, n_l, n_r], "source": "forward, left and right calls of the run measured"},
+        **({"measured_gait_set": gait_set} if gait_set else {}),
     }
     lines = [
         "[calibration]",
@@ -223,14 +234,42 @@ def calibration_table(f: Fit, old: dict, source_name: str) -> str:
 _HEADER = re.compile(r"^[ \t]*\[([^\[\]]+)\][ \t]*(#.*)?$", re.M)
 
 
-def calibrated_profile_text(text: str, f: Fit, source_name: str) -> str:
-    """The input profile's text with [calibration] replaced (comments and layout elsewhere kept). Checked by
-    parsing: everything but [calibration] must read back equal, else the whole document is re-serialised."""
+def _set_counts(text: str, section: str, values: dict) -> str | None:
+    """`text` with keys of `values` set in the table [section] (lines replaced, or added after its header);
+    None if there is no such table."""
+    from gridwalk.robot.profile import _toml_value
+
+    lines = text.split("\n")
+    start = next((i for i, ln in enumerate(lines) if (m := _HEADER.match(ln)) and m.group(1).strip() == section), None)
+    if start is None:
+        return None
+    end = next((i for i in range(start + 1, len(lines)) if _HEADER.match(lines[i])), len(lines))
+    todo = dict(values)
+    for i in range(start + 1, end):
+        key = lines[i].split("=", 1)[0].strip()
+        if key in todo:
+            lines[i] = f"{key} = {_toml_value(todo.pop(key))}"
+    lines[start + 1:start + 1] = [f"{k} = {_toml_value(v)}" for k, v in todo.items()]
+    return "\n".join(lines)
+
+
+def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str = "") -> str:
+    """The input profile's text with [calibration] replaced (comments and layout elsewhere kept), and, for a
+    fit of a named gait set other than the default, its counts in [gait.sets.NAME]. Checked by parsing:
+    everything else must read back equal, else the whole document is re-serialised."""
+    import copy
     import tomllib
 
     data = tomllib.loads(text)
     old = data.get("calibration", {})
-    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name)
+    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name, gait_set)
+    if gait_set:
+        counted = _set_counts(text, f"gait.sets.{gait_set}", count_values(f))
+        if counted is None:
+            raise UserError(f"--gait-set {gait_set}: the profile has no [gait.sets.{gait_set}] table")
+        want_sets = copy.deepcopy(data)
+        want_sets["gait"]["sets"][gait_set].update(count_values(f))
+        data, text = want_sets, counted
     headers = list(_HEADER.finditer(text))
     new = None
     for i, h in enumerate(headers):

@@ -118,7 +118,7 @@ def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float
     }
 
 
-def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> None:
+def write_calibration_run(out: str | Path, profile_path: Path, plan: dict, gait_set: str = "") -> None:
     """The run folder, atomically: plan.json, dataArray.h, robot.toml, config.toml."""
     import shutil
 
@@ -135,7 +135,7 @@ def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> No
         title = (f"Calibration run: forward x{c['forward_calls']}, stand, turn left x{c['turn_calls']}, stand, "
                  f"turn right x{c['turn_calls']} (no map route)")
         again = (f"gridwalk calibrate plan --out DIR --forward {c['forward_calls']} --turns {c['turn_calls']} "
-                 f"--stand-s {c['stand_seconds']:g} --profile robot.toml")
+                 f"--stand-s {c['stand_seconds']:g} --profile robot.toml" + (f" --gait-set {gait_set}" if gait_set else ""))
     with atomic_dir(out) as tmp:
         (tmp / "plan.json").write_text(dumps_json(plan) + "\n", encoding="utf-8")
         (tmp / "dataArray.h").write_text(render_plan_header(steps, title=title), encoding="utf-8")
@@ -143,4 +143,4 @@ def write_calibration_run(out: str | Path, profile_path: Path, plan: dict) -> No
         (tmp / "config.toml").write_text(
             f"# gridwalk calibration run (no map): `{again}` re-makes it;\n"
             "# the firmware commands read the robot profile from here.\n"
-            'profile = "robot.toml"\n', encoding="utf-8")
+            'profile = "robot.toml"\n' + (f'gait_set = "{gait_set}"\n' if gait_set else ""), encoding="utf-8")

@@ -143,6 +143,7 @@ class Measured:
     lateral_mm_per_call: float = 0.0  # sideways drift per forward call, + = to the robot's left
     measured_on: str = ""  # ISO date of the measurement
     calls: tuple[int, int, int] = (0, 0, 0)  # forward, left and right calls measured (0: not stated)
+    gait_set: str = ""  # the gait set they were measured with ("": the profile's default set)
 
     @property
     def forward_calls(self) -> int:
@@ -467,15 +468,16 @@ def _measured(c: _Reader) -> Measured | None:
                 isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in calls)):
             raise c.fail("measured_calls", f"must be [forward, left, right] whole numbers of calls, got {calls!r}")
         calls = tuple(calls)
+    gait_set = c.string("measured_gait_set") if "measured_gait_set" in c.t else ""
     missing = [k for k, v in got.items() if v is None]
     if len(missing) == len(MEASURED_FIELDS):
-        if lateral is not None or date or any(calls):
+        if lateral is not None or date or any(calls) or gait_set:
             raise c.fail(missing[0], "is missing (the measured figures come together)")
         return None
     if missing:
         raise c.fail(missing[0], "is missing (the measured figures come together)")
     return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
-                    lateral or 0.0, date, calls)
+                    lateral or 0.0, date, calls, gait_set)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:
