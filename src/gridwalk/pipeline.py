@@ -175,17 +175,11 @@ def compute(cfg: RunConfig, on_attempt=None, rows=None, inputs: Inputs | None = 
                      rc.per_call, end_point, profile.gait_set)
 
 
-def measured_gait_set(profile) -> str:
-    """The gait set the profile's measured figures belong to (its default set unless the fit said another)."""
-    names = getattr(profile, "gait_set_names", ()) or ("",)
-    return (profile.measured.gait_set if profile.measured else "") or names[0]
-
-
 def per_call_figures(profile) -> PerCall | None:
     """The profile's measured per-call figures as the motion planner takes them: None if not calibrated, or if
     they were measured with another gait set than the one the profile walks with now."""
     m = profile.measured
-    if m is None or measured_gait_set(profile) != (getattr(profile, "gait_set", "") or measured_gait_set(profile)):
+    if m is None or (m.gait_set or profile.gait_set_names[0]) != profile.gait_set:
         return None
     return PerCall(m.forward_mm_per_call, m.turn_left_deg_per_call, m.turn_right_deg_per_call,
                    m.lateral_mm_per_call)

@@ -122,3 +122,23 @@ def test_never_over_its_input_nor_a_file_it_did_not_write(work, capsys):
     assert main(["calibrate", "fit", *PAPER, "--profile", "robot.toml", "--out", "link.toml"]) == 2
     assert src.read_text() == Path(DEFAULT_PROFILE).read_text() and mine.read_text() == "# my notes\n"
     assert capsys.readouterr().err.count("error: ") == 5
+
+
+def test_a_named_gait_sets_counts_go_into_its_own_table(work, capsys):
+    base = load_profile(DEFAULT_PROFILE)
+    assert main(["calibrate", "fit", *PAPER, "--gait-set", "paper", "--out", "cal.toml"]) == 0
+    p = load_profile(work / "cal.toml")
+    assert p.measured.gait_set == "paper"
+    assert (p.turn_calls_per_90, p.forward_multiplier) == (base.turn_calls_per_90, base.forward_multiplier)
+    q = p.with_gait_set("paper")
+    assert (q.turn_calls_per_90, q.forward_multiplier) == ((9, 9), 9)
+    paper_map = str(Path(__file__).resolve().parents[2] / "examples" / "maps" / "paper_4x4.txt")
+    assert main(["run", "--map", paper_map, "--profile", "cal.toml", "--gait-set", "paper", "--out", "a"]) == 0
+    assert json.loads((work / "a" / "plan.json").read_text())["counts"] == "diffused"
+    # the default set was not measured: fixed counts, no end-point prediction
+    assert main(["run", "--map", paper_map, "--profile", "cal.toml", "--out", "b"]) == 0
+    b = json.loads((work / "b" / "plan.json").read_text())
+    assert b["counts"] == "fixed" and b["predicted_end_point_error"] is None
+    capsys.readouterr()
+    assert main(["calibrate", "fit", *PAPER, "--gait-set", "nosuch", "--out", "x.toml"]) == 2
+    assert "nosuch" in capsys.readouterr().err and not (work / "x.toml").exists()
