@@ -1,4 +1,4 @@
-"""`gridwalk calibrate neutral|plan|fit|trials`: one measured run on the real floor -> a calibrated robot profile."""
+"""`gridwalk calibrate neutral|plan|fit|twin|trials`: one measured run on the real floor -> a calibrated robot profile."""
 
 from __future__ import annotations
 
@@ -119,11 +119,109 @@ def _cmd_fit(args) -> int:
     for line in fitmod.describe(f):
         print(line)
     fitmod.write_text_atomic(out, text)
+    where = f"[gait.sets.{gait_set}]" if gait_set else "[calibration]"
     print(f"wrote {out} (forward_multiplier {f.multiplier}, turn calls per 90 deg {f.turn_calls[0]} left / "
-          f"{f.turn_calls[1]} right, measured per-call figures in [calibration]); use it with "
-          f"gridwalk run ... --profile {out}")
+          f"{f.turn_calls[1]} right in {where}, measured per-call figures in [calibration]); use it with "
+          f"gridwalk run ... --profile {out}" + (f" --gait-set {gait_set}" if gait_set else ""))
     if args.json:
         print(json.dumps(f.as_dict(), indent=2))
+    return 0
+
+
+def _progress():
+    import sys
+
+    if not sys.stderr.isatty():
+        return None
+
+    def show(what, i, n, detail):
+        name = detail if isinstance(detail, str) else ""
+        print(f"\r  {what} {i}/{n} {name}".ljust(60), end="", file=sys.stderr, flush=True)
+    return show
+
+
+def _sensitivity_lines(sens: dict, target) -> list[str]:
+    from gridwalk.calibrate.twinfit import FIGURES
+
+    head = "  parameter (low..high)                 " + "".join(f"{f:>12}" for f in FIGURES)
+    lines = ["sensitivity (each figure from the low to the high end of the range, in measurement tolerances):",
+             head]
+    rows = sorted(sens["rows"], key=lambda r: -max(abs(v) for v in r["effect"].values()))
+    for r in rows:
+        lo, hi = r["range"]
+        lines.append(f"  {r['name'] + f' ({lo:g}..{hi:g})':<38}" + "".join(f"{r['effect'][f]:>+12.1f}" for f in FIGURES)
+                     + ("  fell" if r["fell"] else ""))
+    return lines
+
+
+def _cmd_twin(args) -> int:
+    from datetime import date
+
+    from gridwalk.calibrate import fig6, twinfit
+    from gridwalk.calibrate.fit import check_out, write_text_atomic
+    from gridwalk.files import read_text
+    from gridwalk.robot import check_profile, load_profile, parse_profile
+    from gridwalk.runs import atomic_dir, check_out_dir
+
+    prof_path, out = Path(args.profile), Path(args.out)
+    check_out(prof_path, out)
+    report = Path(args.report) if args.report else out.with_name(out.stem + "-twin")
+    check_out_dir(str(report))
+    for name, v, lo in (("--calls", args.calls, 1), ("--fig6-trials", args.fig6_trials, 0), ("--jobs", args.jobs, 1),
+                        ("--max-evals", args.max_evals, 1)):
+        if v < lo:
+            raise UserError(f"{name}: {v} is out of range (want >= {lo})")
+    profile = load_profile(prof_path)
+    if profile.twin is None:
+        raise UserError(f"robot profile {prof_path}: has no [twin] table")
+    twinfit.target_of(profile)  # refuses an uncalibrated profile before any simulation
+    # The twin walks the gait set the measurements were made with.
+    profile = profile.with_gait_set(profile.measured.gait_set or None)
+    names = [n.strip() for n in args.params.split(",") if n.strip()] if args.params else None
+    if names:
+        known = twinfit.fit_parameters(profile)
+        bad = [n for n in names if n not in known]
+        if bad:
+            raise UserError(f"--params: {bad[0]!r} is not a physical [twin] value with a range "
+                            f"(known: {', '.join(known)})")
+        if len(names) > twinfit.MAX_PARAMS:
+            raise UserError(f"--params: at most {twinfit.MAX_PARAMS} parameters, got {len(names)}")
+    res = twinfit.calibrate_twin(profile, names, args.calls, args.max_evals, progress=_progress())
+    target = res["target"]
+    for line in _sensitivity_lines(res["sensitivity"], target):
+        print(line)
+    print("reach of a plausible twin (one parameter at a time): " + ", ".join(
+        f"{f} {lo:.1f}..{hi:.1f}" for f, (lo, hi) in res["reach"].items()))
+    fit = res["fit"]
+    if fit is None:
+        raise UserError("no plausible twin reaches any measured figure (" + ", ".join(
+            f"{f} measured {target.values[f]:.1f}, twin {lo:.1f}..{hi:.1f}" for f, (lo, hi) in res["reach"].items())
+            + "): nothing fitted, nothing written")
+    print("identifiable parameters: " + ", ".join(
+        c["name"] + (f" (effect {c['remaining']:.1f} tolerances)" if "remaining" in c else " (given)")
+        for c in res["chosen"]) + f"; fitted to {', '.join(fit.used)}")
+    for line in twinfit.describe_fit(fit):
+        print(line)
+    on = args.date or date.today().isoformat()
+    text = twinfit.fitted_profile_text(read_text(prof_path, f"robot profile {prof_path}"), fit, prof_path.name, on)
+    fitted = check_profile(parse_profile(tomllib.loads(text), str(out))).with_gait_set(profile.gait_set)
+    pred = None
+    if args.fig6_trials:
+        pred = fig6.predict(fitted, trials=args.fig6_trials, seed=args.seed, calls=args.calls, jobs=args.jobs,
+                            progress=(lambda i, n: _progress()("fig6 trials", i, n, "")) if _progress() else None)
+        for line in fig6.describe(pred):
+            print(line)
+    with atomic_dir(report) as tmp:
+        (tmp / "sensitivity.json").write_text(json.dumps(res["sensitivity"], indent=1) + "\n", encoding="utf-8")
+        (tmp / "fit.json").write_text(json.dumps({**fit.as_dict(), "chosen": res["chosen"],
+                                                  "reach": res["reach"], "reachable": list(res["reachable"])},
+                                                 indent=1) + "\n", encoding="utf-8")
+        if pred is not None:
+            (tmp / "fig6.json").write_text(json.dumps(pred, indent=1) + "\n", encoding="utf-8")
+            fig6.plot(pred, tmp / "fig6.png")
+    write_text_atomic(out, text)
+    print(f"wrote {out} (fitted [twin] values) and {report}/ (sensitivity.json, fit.json"
+          + (", fig6.json, fig6.png)" if pred is not None else ")"))
     return 0
 
 
@@ -183,6 +281,23 @@ def register(subparsers) -> None:
     f.add_argument("--json", action="store_true", help="also print the fit as JSON")
     f.set_defaults(func=_cmd_fit)
 
+    w = sub.add_parser("twin", help="fit the twin to a calibrated profile's measured per-call figures; predict "
+                       "the paper's Fig. 6 with it")
+    w.add_argument("--profile", required=True, help="a calibrated profile (gridwalk calibrate fit) with [twin]")
+    w.add_argument("--out", required=True, help="the profile to write with the fitted [twin] values")
+    w.add_argument("--params", default=None, help="comma-separated [twin] names to fit (default: chosen by the "
+                   "sensitivity study, at most 3)")
+    w.add_argument("--calls", type=int, default=3, help="simulated calls of each gait per evaluation (default 3)")
+    w.add_argument("--max-evals", type=int, default=40, help="twin evaluations of the fit at most (default 40)")
+    w.add_argument("--fig6-trials", type=int, default=20, help="randomised robots for the Fig. 6 prediction "
+                   "(default 20; 0: skip it)")
+    w.add_argument("--seed", type=int, default=0, help="seed of the randomised trials (default 0)")
+    w.add_argument("--jobs", type=int, default=1, help="processes for the trials (default 1)")
+    w.add_argument("--report", default=None, metavar="DIR", help="folder for sensitivity.json, fit.json, "
+                   "fig6.json, fig6.png (default: beside --out, named after it with -twin)")
+    w.add_argument("--date", default=None, help="date for the sources, YYYY-MM-DD (default today)")
+    w.set_defaults(func=_cmd_twin)
+
     t = sub.add_parser("trials", help="a CSV of real trials (multiplier, trial, reached[, error_cm]) -> "
                        "the multiplier to use, with its confidence")
     t.add_argument("file", metavar="FILE.csv")
@@ -191,6 +306,6 @@ def register(subparsers) -> None:
     t.set_defaults(func=_cmd_trials)
 
     def _no_sub(args) -> int:
-        raise UserError("calibrate: choose a command: neutral, plan, fit or trials (see gridwalk calibrate --help)")
+        raise UserError("calibrate: choose a command: neutral, plan, fit, twin or trials (see gridwalk calibrate --help)")
 
     cal.set_defaults(func=_no_sub)
