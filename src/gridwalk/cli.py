@@ -151,6 +151,8 @@ def cmd_batch(args) -> int:
     table = read_toml(args.config, f"config {args.config}").get("sweep") if args.config else None
     sweeps = batch.parse_sweeps(args.sweep, table)
     jobs = batch.default_jobs() if args.jobs is None else _positive("--jobs", args.jobs)
+    if args.address is not None and args.backend != "ray":
+        raise UserError("--address goes with --backend ray (the cluster to run on)")
     out = Path(base.out or "runs/batch")
     inputs = (*args.maps, base.profile, args.config)
     check_out_dir(str(out), force=args.force, inputs=inputs, kind="batch")
@@ -242,6 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     from gridwalk.calibrate import cli as calibrate_cli
     from gridwalk.report import cli as report_cli
     from gridwalk.robot import cli as robot_cli
+    from gridwalk.sim import cli as twin_cli
 
     robot_cli.register(sub)
     firmware.register(sub)
@@ -250,6 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     from gridwalk.link import cli as link_cli
 
     link_cli.register(sub)
+    twin_cli.register(sub)
     return p
 
 
@@ -296,7 +300,7 @@ def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UserError("choose a command: run, batch, robot, firmware, stream or report (see gridwalk --help)")
+            raise UserError("choose a command: run, batch, robot, firmware, stream, twin or report (see gridwalk --help)")
         code = int(args.func(args) or 0)
         sys.stdout.flush()
         return code

@@ -34,6 +34,7 @@ from typing import Any, Callable
 
 from gridwalk.errors import Note, UserError
 from gridwalk.files import read_toml
+from gridwalk.robot.twin import Twin, read_twin
 
 SCHEMA_VERSION = 3
 
@@ -213,6 +214,7 @@ class RobotProfile:
     board: Board = Board()
     # The [calibration] table's (turn calls, multiplier), which a gait set's own calibration figures override.
     base_calibration: tuple = field(default=(), compare=False)
+    twin: Twin | None = None  # the [twin] table (gridwalk.robot.twin), None if the profile has none
 
     def __post_init__(self):
         if not self.base_calibration:
@@ -590,10 +592,12 @@ def parse_profile(data: dict, where: str = "<profile>") -> RobotProfile:
     cell_size_mm = c.number("cell_size_mm", lo=0, lo_open=True)
     measured = _measured(c)
     c.done()
+    twin = read_twin(top.sub("twin")) if "twin" in doc else None
     top.done()
 
     return RobotProfile(name, description, geometry, servos, pwm, gait, turn, forward_multiplier, cell_size_mm,
-                        where, tuple(sorted(facts.items())), tuple(notes), measured, tuple(sets), board)
+                        where, tuple(sorted(facts.items())), tuple(notes), measured, tuple(sets), board,
+                        twin=twin)
 
 
 _SET_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
