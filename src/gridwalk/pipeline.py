@@ -176,9 +176,10 @@ def compute(cfg: RunConfig, on_attempt=None, rows=None, inputs: Inputs | None = 
 
 
 def per_call_figures(profile) -> PerCall | None:
-    """The profile's measured per-call figures as the motion planner takes them (None if not calibrated)."""
+    """The profile's measured per-call figures as the motion planner takes them: None if not calibrated, or if
+    they were measured with another gait set than the one the profile walks with now."""
     m = profile.measured
-    if m is None:
+    if m is None or (m.gait_set or profile.gait_set_names[0]) != profile.gait_set:
         return None
     return PerCall(m.forward_mm_per_call, m.turn_left_deg_per_call, m.turn_right_deg_per_call,
                    m.lateral_mm_per_call)
