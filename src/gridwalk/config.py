@@ -172,7 +172,8 @@ class RunConfig:
                                                                                    word=PROFILE),
                                    shown="profile: the robot profile's")
     profile: str | None = setting(None, "robot profile TOML", PathText(), shown="the paper's quadruped")
-    gait_set: str = setting(PROFILE, "the profile's gait set: standard (servo-safe) or paper (the authors' gaits, "
+    gait_set: str = setting(PROFILE, "the profile's gait set: standard (servo-safe), fast (servo-safe, faster; "
+                            "its counts are twin estimates until measured) or paper (the authors' gaits, "
                             "for comparison; firmware build refuses it)", Name(word=PROFILE),
                             shown="profile: the profile's, standard")
 

@@ -15,7 +15,7 @@ def test_show(capsys):
                   "PCA9685 0x40 at 60 Hz", "forward     6.14 s", "turn_left   3.18 s", "dx +105.00 mm",
                   "yaw +14.00 deg", "left 14, right 13", "forward multiplier 9", "cell 455 mm",
                   "servo speed limit 420 deg/s (600 deg/s no-load x 0.7 load derating)",
-                  "gait set 'standard' of standard, paper: ik exact", "peak 408 deg/s (+3% margin)",
+                  "gait set 'standard' of standard, paper, fast: ik exact", "peak 408 deg/s (+3% margin)",
                   "lengthened 20 of 37 moves (ms): lift LR 100->140"):
         assert words in out
     assert "NOT FOR THE ROBOT" not in out
@@ -57,7 +57,7 @@ def test_export(tmp_path, capsys):
     (["robot", "show", "/nonexistent/robot.toml"], "no such file"),
     (["robot", "show", "."], "is a directory"),
     (["robot", "poses", "forward", "--profile", "BAD"], "no such file"),
-    (["robot", "show", "--gait-set", "moon"], "no gait set 'moon' (known: standard, paper)"),
+    (["robot", "show", "--gait-set", "moon"], "no gait set 'moon' (known: standard, paper, fast)"),
 ])
 def test_bad_input_is_one_error_line(capsys, argv, words):
     assert main(argv) == 2

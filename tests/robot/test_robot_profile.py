@@ -54,7 +54,7 @@ def test_servo_speed_and_shipped_gait_set():
     p = load_profile()
     assert p.servos.max_speed_deg_s == 600 and p.servos.load_derating == 0.7
     assert p.servos.speed_limit_deg_s == pytest.approx(420)
-    assert p.gait_set_names == ("standard", "paper") and p.gait_set == "standard" and p.ik == "exact"
+    assert p.gait_set_names == ("standard", "paper", "fast") and p.gait_set == "standard" and p.ik == "exact"
     gp = p.gait
     assert gp.servo_limits and (gp.turn_angle_deg, gp.turn_lean, gp.lean_mm) == (14, 12, 14)
     assert gp.touchdown_hold_ms == 40

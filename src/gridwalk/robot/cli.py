@@ -104,7 +104,8 @@ def cmd_show(args) -> int:
            else "servo limits NOT kept (for comparison; firmware build refuses it)")
         + (f"; {gp.about}" if gp.about else ""),
         f"  step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
-        f"turn {gp.turn_angle_deg:g} deg (lean {gp.turn_lean:g} mm); body moves {gp.body_move_ms} ms, foot sub-moves "
+        f"turn {gp.turn_angle_deg:g} deg (lean {gp.turn_lean:g} mm); body moves {gp.body_move_ms} ms"
+        + (f" (forward: {gp.body_move_segments} eased pieces)" if gp.body_move_segments > 1 else "") + ", foot sub-moves "
         f"{gp.foot_sub_move_ms} ms, touchdown hold {gp.touchdown_hold_ms} ms, tick {gp.tick_ms} ms",
         "gaits (one call: duration, nominal motion, worst static margin, longest leg of the exact linkage, "
         "fastest servo)",

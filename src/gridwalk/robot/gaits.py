@@ -17,6 +17,9 @@ Reverse creep is its mirror image in x (front legs lead). Left turn: lean right 
 paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
 rotate the body by f with all feet planted. The right turn is its mirror image in y.
 
+A gait set's `body_move_segments` > 1 splits each forward (and reverse) body move into that many eased pieces (see
+`_Builder.body_to`); 1, the default, keeps one linear move, as `standard` and `paper` have.
+
 Servo speed (a gait set with `servo_limits`): a move whose fastest servo would turn faster than the profile's
 derated `speed_limit_deg_s` is lengthened to the next whole tick that keeps it within the limit (speed is judged
 over a move: the interpolation is linear in servo degrees, so every tick of it steps the same amount), and a
@@ -105,9 +108,16 @@ class _Builder:
         self.ms.append(int(ms))
         self.labels.append(label)
 
-    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body") -> None:
-        self.body = np.array([x, y, yaw], dtype=float)
-        self._emit(self.p.gait.body_move_ms, label)
+    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body", segments: int = 1) -> None:
+        """Move the body (all feet planted) to (x, y, yaw) in `body_move_ms`. In `segments` > 1 pieces the body
+        follows a cosine ease-in / ease-out: a linear move starts and stops the 0.45 kg body at once, which
+        rocks a fast creep onto two feet; the pieces' speeds rise and fall instead (each piece is still linear
+        in servo space and is lengthened to the speed limit like any move)."""
+        start, end = self.body.copy(), np.array([x, y, yaw], dtype=float)
+        ms = self.p.gait.body_move_ms
+        for i in range(1, segments + 1):
+            self.body = start + (end - start) * (1 - math.cos(math.pi * i / segments)) / 2
+            self._emit(round(ms * i / segments) - round(ms * (i - 1) / segments), label)
 
     def step(self, leg: int, gx: float, gy: float) -> None:
         """Lift, carry to ground position (gx, gy), lower: the paper's three ~100 ms foot sub-moves."""
@@ -131,20 +141,21 @@ def _forward(profile: RobotProfile) -> Gait:
     travel = 1.5 * s
     b = _Builder(profile)
     cx = b.corner[0]
+    k = g.body_move_segments
 
     def feet_to(legs, ahead):
         for leg in legs:
             b.step(leg, cx[leg] + ahead, b.corner[1, leg])
 
-    b.body_to(CREEP_BODY[0] * travel, -e, label="lean right")
+    b.body_to(CREEP_BODY[0] * travel, -e, label="lean right", segments=k)
     feet_to((LR, LF), 0.5 * s)
-    b.body_to(CREEP_BODY[1] * travel, +e, label="lean left")
+    b.body_to(CREEP_BODY[1] * travel, +e, label="lean left", segments=k)
     feet_to((RR, RF), s)
-    b.body_to(CREEP_BODY[2] * travel, -e, label="lean right")
+    b.body_to(CREEP_BODY[2] * travel, -e, label="lean right", segments=k)
     feet_to((LR, LF), 1.5 * s)
-    b.body_to(CREEP_BODY[3] * travel, +e, label="lean left")
+    b.body_to(CREEP_BODY[3] * travel, +e, label="lean left", segments=k)
     feet_to((RR, RF), 1.5 * s)
-    b.body_to(CREEP_BODY[4] * travel, 0.0, label="centre")
+    b.body_to(CREEP_BODY[4] * travel, 0.0, label="centre", segments=k)
     return b.gait("forward")
 
 

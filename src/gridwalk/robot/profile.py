@@ -153,6 +153,7 @@ class GaitParams:
     name: str = "standard"
     ik: str = "paper"  # which IK turns feet targets into servo angles: "paper" or "exact"
     turn_lean_mm: float | None = None  # lean of the turn gaits (None: lean_mm)
+    body_move_segments: int = 1  # forward/reverse body moves in this many eased pieces (1: one linear move)
     touchdown_hold_ms: int = 0  # after each "lower", hold the pose this long: the foot lands before the next lifts
     servo_limits: bool = False
     about: str = ""
@@ -628,6 +629,7 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
         turn_lean_mm=turn_lean,
         touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
+        body_move_segments=get("body_move_segments", integer, lo=1, hi=10, default=1),
         servo_limits=get("servo_limits", r.boolean),
         about=r.string("about", default="") if r.has("about") or base is None else "",
         turn_calls_per_90=(r.integer("turn_calls_per_90_left", lo=1, hi=1000),

@@ -1,0 +1,85 @@
+"""The `fast` gait set (issue 14 part 6): it loads, keeps the servo limits, the exact reach and three feet down
+with a static margin, is faster than `standard` on the paper route by the figure docs/twin.md states, and walks
+in the fitted twin as bench/bench_fast.py reports. Its call counts are twin estimates (the profile says so)."""
+import numpy as np
+import pytest
+
+import gridwalk
+from gridwalk.robot import gait, gait_duration_s, load_profile
+from gridwalk.robot.checks import refuse_unsafe_gait_set, servo_limit_violations
+from gridwalk.robot.stability import gait_stability
+
+P = load_profile()
+FAST = P.with_gait_set("fast")
+# `gridwalk calibrate twin` on the paper's figures (NOTES recipe, bench/bench_fast.py): the fitted [twin] values.
+FITTED = {"servo_kp_nm_per_rad": 1.695618, "pwm_clock_error": -0.002688}
+
+
+def test_fast_set_is_a_robot_gait_set():
+    assert "fast" in P.gait_set_names and P.gait_set == "standard"
+    g = FAST.gait
+    assert g.servo_limits and g.ik == "exact" and g.body_move_segments == 3
+    assert P.gait.body_move_segments == 1 and P.with_gait_set("paper").gait.body_move_segments == 1
+    assert servo_limit_violations(FAST) == []
+    refuse_unsafe_gait_set(FAST)  # firmware build accepts it
+    # its own counts, twin estimates until measured
+    assert (FAST.forward_multiplier, FAST.turn_calls_per_90) == (4, (6, 6))
+    for key in ("forward_multiplier", "turn_calls_per_90_left"):
+        assert "not measured" in FAST.about(f"gait.sets.fast.{key}").source
+
+
+@pytest.mark.parametrize("name,margin", [("forward", 15.0), ("reverse", 15.0), ("turn_left", 12.0),
+                                         ("turn_right", 12.0)])
+def test_fast_set_keeps_three_feet_down_with_margin(name, margin):
+    g = gait(FAST, name)
+    assert ((g.feet[:, 2, :] > 0).sum(axis=1) <= 1).all()
+    st = gait_stability(FAST, name)
+    assert st.max_lifted <= 1
+    assert st.keyframe_margin_mm > margin and st.tick_margin_mm > margin
+
+
+def test_body_moves_are_eased_pieces():
+    g = gait(FAST, "forward")
+    assert g.labels.count("lean right") == 6 and g.labels.count("centre") == 3
+    # the pieces of one body move: 1/4, 1/2, 1/4 of the way (cosine ease), each at least its base time
+    centre = [i for i, lab in enumerate(g.labels) if lab == "centre"]
+    x = np.array([g.feet[i - 1, 0, 0] for i in centre] + [g.feet[centre[-1], 0, 0]])
+    step = -np.diff(x)  # feet move back as the body moves forward
+    assert step / step.sum() == pytest.approx([0.25, 0.5, 0.25], abs=0.01)
+    assert (g.ms[centre] >= 100).all()
+
+
+def test_fast_set_on_the_paper_route():
+    std = gridwalk.run("4x4", seed=0).robot_seconds
+    fast = gridwalk.run("4x4", seed=0, gait_set="fast").robot_seconds
+    assert std["heading"] == pytest.approx(461.9, abs=0.05)
+    assert gait_duration_s(FAST, "forward") == pytest.approx(4.22)
+    assert gait_duration_s(FAST, "turn_left") == pytest.approx(1.94)
+    assert fast["heading"] == pytest.approx(136.2, abs=0.05)
+    assert fast["paper"] == pytest.approx(171.1, abs=0.05)
+
+
+def test_fast_set_walks_in_the_fitted_twin():
+    pytest.importorskip("mujoco")
+    from gridwalk.sim.trials import simulate_calls
+
+    r = simulate_calls(FAST, "forward", 3, FITTED)
+    assert not r.fell and not any(v["count"] for v in r.faults.values())
+    # bench/bench_fast.py: 114.3 mm and +0.2 deg per call (the first call starts from the settled stand)
+    assert r.dx_mm[1:] == pytest.approx(114.3, abs=3.0)
+    assert np.abs(r.yaw_deg[1:]).max() < 1.0
+    t = simulate_calls(FAST, "turn_left", 2, FITTED)
+    assert not t.fell and t.yaw_deg[1] == pytest.approx(14.6, abs=1.0)
+
+
+def test_a_segmented_body_move_needs_whole_pieces():
+    import tomllib
+
+    from gridwalk.errors import UserError
+    from gridwalk.robot import DEFAULT_PROFILE
+    from gridwalk.robot.profile import parse_profile
+
+    doc = tomllib.loads(open(DEFAULT_PROFILE).read())
+    doc["gait"]["sets"]["fast"]["body_move_segments"] = 0
+    with pytest.raises(UserError, match="body_move_segments"):
+        parse_profile(doc, "bad")
