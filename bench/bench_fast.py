@@ -142,10 +142,10 @@ def trial_setup(profile, overrides: dict, vary: str = "robot", vary_fitted: bool
     position and heading sigmas only): the paper's experiment, one robot, many runs."""
     from gridwalk.robot.twin import TWIN_FIELDS
 
+    physical = tuple(k for k, (kind, *_r) in TWIN_FIELDS.items() if kind == "physical")
     if vary == "start":
-        physical = tuple(k for k, (kind, *_r) in TWIN_FIELDS.items() if kind == "physical")
         return {**overrides, "servo_zero_sigma_deg": 0.0}, physical
-    return overrides, () if vary_fitted else tuple(overrides)
+    return overrides, () if vary_fitted else tuple(k for k in overrides if k in physical)
 
 
 def evaluate(profile, overrides: dict, *, trials: int = 100, seed: int = 0, jobs: int = 2, robots: int = 0,
@@ -190,6 +190,8 @@ def evaluate(profile, overrides: dict, *, trials: int = 100, seed: int = 0, jobs
 def describe(r: dict) -> list[str]:
     pc = r["per_call"]
     lines = [f"gait set {r['gait_set']!r} in the twin with {r['overrides']}"]
+    if "trials" in r:
+        lines[0] += f"; trials: vary {r['trials']['vary']}"
     for p in PRIMS:
         c = pc[p]
         lines.append(f"  {p:10s} {r['call_s'][p]:5.2f} s  dx {c['dx_mm']:+7.2f} mm  dy {c['dy_mm']:+6.2f} mm  "
@@ -228,6 +230,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--vary", choices=VARY, action="append",
                     help="what differs between trials: robot (default; other robots of the same parts) and/or start")
+    ap.add_argument("--zero-sigma", type=float, default=None,
+                    help="servo zero error sigma (deg) of the trials instead of [twin]'s (a trimmed robot: about 1)")
     ap.add_argument("--vary-fitted", action="store_true", help="draw the fitted [twin] values from their ranges too")
     ap.add_argument("--json", default=None, help="write the figures here")
     args = ap.parse_args()
@@ -236,6 +240,8 @@ def main() -> int:
 
     base = load_profile(args.profile)
     overrides = fitted_overrides(base, args.fitted)
+    if args.zero_sigma is not None:
+        overrides["servo_zero_sigma_deg"] = args.zero_sigma
     out = []
     for name in args.gait_set or ["fast"]:
         for vary in args.vary or ["robot"]:
