@@ -105,14 +105,14 @@ class _Builder:
         self.ms.append(int(ms))
         self.labels.append(label)
 
-    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body") -> None:
+    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body", ms: int | None = None) -> None:
         self.body = np.array([x, y, yaw], dtype=float)
-        self._emit(self.p.gait.body_move_ms, label)
+        self._emit(self.p.gait.body_move_ms if ms is None else ms, label)
 
-    def step(self, leg: int, gx: float, gy: float) -> None:
+    def step(self, leg: int, gx: float, gy: float, lift: float | None = None) -> None:
         """Lift, carry to ground position (gx, gy), lower: the paper's three ~100 ms foot sub-moves."""
         t = self.p.gait.foot_sub_move_ms
-        self.lift[leg] = self.p.gait.lift_height_mm
+        self.lift[leg] = self.p.gait.lift_height_mm if lift is None else lift
         self._emit(t, f"lift {_SHORT[leg]}")
         self.ground[:, leg] = (gx, gy)
         self._emit(t, f"move {_SHORT[leg]}")
@@ -157,20 +157,68 @@ def _turn_left(profile: RobotProfile) -> Gait:
     r = profile.geometry.body_radius_mm
     phi = np.arctan2(b.corner[1], b.corner[0])
     target = r * np.vstack([np.cos(phi + f), np.sin(phi + f)])
-
-    # Rotated left feet sit further back (front) and inward (rear), which pulls the support triangles behind
-    # the body centre; the body follows the front foot's backward shift, 1/3 then 2/3 of it, and the right
-    # rear foot steps before the right front. Without this the right-front lift had a -3.3 mm margin; with it
-    # the worst margin is about 19.6 mm (a grid search over both shifts and both step orders).
-    back = target[0, LF] - b.corner[0, LF]
-    b.body_to(back / 3, -e, label="lean right")
-    for leg in (LF, LR):
-        b.step(leg, *target[:, leg])
-    b.body_to(2 * back / 3, +e, label="lean left")
-    for leg in (RR, RF):
-        b.step(leg, *target[:, leg])
-    b.body_to(0.0, 0.0, f, label="rotate")
+    order = ((LF, LR), (RR, RF))
+    if g.turn_margin_mm is None:
+        # Rotated left feet sit further back (front) and inward (rear), which pulls the support triangles behind
+        # the body centre; the body follows the front foot's backward shift, 1/3 then 2/3 of it, and the right
+        # rear foot steps before the right front. Without this the right-front lift had a -3.3 mm margin; with
+        # it the worst margin is about 19.6 mm (a grid search over both shifts and both step orders).
+        back = target[0, LF] - b.corner[0, LF]
+        at = [(back / 3, -e), (2 * back / 3, +e)]
+    else:
+        at = turn_body_points(b.corner, target, order, g.turn_margin_mm)
+    # The body turns by turn_pre_rotate * f before the steps (feet then start behind their corners, end ahead
+    # of them) and the rest after them, with all feet planted.
+    yaw = (g.turn_pre_rotate or 0.0) * f
+    ms = g.turn_body_ms
+    for (x, y), legs, label in zip(at, order, ("lean right", "lean left")):
+        b.body_to(x, y, yaw, label=label, ms=ms)
+        if g.turn_settle_ms:
+            b._emit(g.turn_settle_ms, "settle")
+        for leg in legs:
+            b.step(leg, *target[:, leg], lift=g.turn_lift)
+    b.body_to(0.0, 0.0, f, label="rotate", ms=ms)
     return b.gait("turn_left")
+
+
+def _inside(tri: np.ndarray, margin: float) -> list[tuple[np.ndarray, float]]:
+    """Half-planes (n, c), n.p >= c, of the points at least `margin` inside the triangle tri (2x3)."""
+    centre = tri.mean(axis=1)
+    t = tri[:, np.argsort(np.arctan2(tri[1] - centre[1], tri[0] - centre[0]))]  # counter-clockwise
+    out = []
+    for i in range(3):
+        a, edge = t[:, i], t[:, (i + 1) % 3] - t[:, i]
+        n = np.array([-edge[1], edge[0]]) / math.hypot(*edge)  # inward: left of a counter-clockwise edge
+        out.append((n, float(n @ a) + margin))
+    return out
+
+
+def turn_body_points(corner: np.ndarray, target: np.ndarray, order, margin: float) -> list[tuple[float, float]]:
+    """Where the body centre goes (ground frame) before each pair of steps: the point nearest the neutral
+    centre with at least `margin` mm of static margin in the support triangle of every step of the pair (feet
+    already stepped at their targets). Nearest keeps the legs' reach for the turn itself; it is a tiny
+    quadratic programme, solved exactly by trying the centre, its projections on the constraint lines and
+    their intersections."""
+    ground = corner.copy()
+    out = []
+    for legs in order:
+        cons = []
+        for leg in legs:
+            cons += _inside(ground[:, [i for i in range(4) if i != leg]], margin)
+            ground[:, leg] = target[:, leg]
+        cands = [np.zeros(2)] + [n * c for n, c in cons]
+        for i in range(len(cons)):
+            for j in range(i + 1, len(cons)):
+                a = np.array([cons[i][0], cons[j][0]])
+                if abs(np.linalg.det(a)) > 1e-12:
+                    cands.append(np.linalg.solve(a, [cons[i][1], cons[j][1]]))
+        ok = [q for q in cands if all(n @ q >= c - 1e-9 for n, c in cons)]
+        if not ok:
+            raise UserError(f"turn_margin_mm = {margin:g}: no body position keeps that static margin while "
+                            f"legs {', '.join(_SHORT[leg] for leg in legs)} step")
+        q = min(ok, key=lambda q: float(q @ q))
+        out.append((float(q[0]), float(q[1])))
+    return out
 
 
 def _mirror(gait: Gait, name: str, axis: int) -> Gait:

@@ -154,6 +154,14 @@ class GaitParams:
     ik: str = "paper"  # which IK turns feet targets into servo angles: "paper" or "exact"
     turn_lean_mm: float | None = None  # lean of the turn gaits (None: lean_mm)
     touchdown_hold_ms: int = 0  # after each "lower", hold the pose this long: the foot lands before the next lifts
+    # Turn structure (gridwalk.robot.gaits._turn_left). None everywhere is the paper's turn as `standard` runs it
+    # (and keeps a profile's summary, golden files and tables byte-identical).
+    turn_pre_rotate: float | None = None  # fraction of the turn the body rotates before the first step (0.5: the
+    #                                       feet swing from -f/2 to +f/2 about their corners: twice the turn per reach)
+    turn_margin_mm: float | None = None  # body placed for this static margin (None: turn_lean_mm and the 1/3 rule)
+    turn_lift_mm: float | None = None  # foot lift of the turn's steps (None: lift_height_mm)
+    turn_body_move_ms: int | None = None  # the turn's body moves before lengthening (None: body_move_ms)
+    turn_settle_ms: int | None = None  # hold after each of the turn's leans before a foot lifts (None: none)
     servo_limits: bool = False
     about: str = ""
     # Calibration measured with this set, where it differs from the profile's [calibration] (left, right).
@@ -163,6 +171,14 @@ class GaitParams:
     @property
     def turn_lean(self) -> float:
         return self.lean_mm if self.turn_lean_mm is None else self.turn_lean_mm
+
+    @property
+    def turn_lift(self) -> float:
+        return self.lift_height_mm if self.turn_lift_mm is None else self.turn_lift_mm
+
+    @property
+    def turn_body_ms(self) -> int:
+        return self.body_move_ms if self.turn_body_move_ms is None else self.turn_body_move_ms
 
 
 # Arduino UNO pins a stop button or the shield's OE line may use: D2..D13 and A0..A3 (14..17). D0/D1 are the
@@ -616,6 +632,9 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         raise r.fail("name", f"must be letters, digits and _ (at most 32), got {name!r}")
     turn_lean = r.number("turn_lean_mm", lo=0) if r.has("turn_lean_mm") else (
         base.turn_lean_mm if base is not None else None)
+
+    def optional(key, kind, **kw):  # None (inherit another field) unless given here or in the base set
+        return kind(key, **kw) if r.has(key) else (getattr(base, key) if base is not None else None)
     params = GaitParams(
         step_length_mm=get("step_length_mm", num, lo=0, lo_open=True),
         lift_height_mm=get("lift_height_mm", num, lo=0, lo_open=True),
@@ -628,6 +647,11 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
         turn_lean_mm=turn_lean,
         touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
+        turn_pre_rotate=optional("turn_pre_rotate", num, lo=0, hi=1),
+        turn_margin_mm=optional("turn_margin_mm", num, lo=0, hi=60),
+        turn_lift_mm=optional("turn_lift_mm", num, lo=0, lo_open=True),
+        turn_body_move_ms=optional("turn_body_move_ms", integer, lo=1, hi=60000),
+        turn_settle_ms=optional("turn_settle_ms", integer, lo=0, hi=60000),
         servo_limits=get("servo_limits", r.boolean),
         about=r.string("about", default="") if r.has("about") or base is None else "",
         turn_calls_per_90=(r.integer("turn_calls_per_90_left", lo=1, hi=1000),
