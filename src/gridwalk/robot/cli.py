@@ -73,7 +73,7 @@ def cmd_show(args) -> int:
     from gridwalk.robot.gaits import GAIT_NAMES, all_gaits, move_speeds, nominal_motion
     from gridwalk.robot.kinematics import _ik
     from gridwalk.robot.stability import gait_stability
-    from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES
+    from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES, TURN_KEYS
 
     p = _load(args.profile, args.gait_set)
     g, s, w, gp = p.geometry, p.servos, p.pwm, p.gait
@@ -106,6 +106,10 @@ def cmd_show(args) -> int:
         f"  step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
         f"turn {gp.turn_angle_deg:g} deg (lean {gp.turn_lean:g} mm); body moves {gp.body_move_ms} ms, foot sub-moves "
         f"{gp.foot_sub_move_ms} ms, touchdown hold {gp.touchdown_hold_ms} ms, tick {gp.tick_ms} ms",
+        *([f"  turn: pre-rotate {gp.turn_pre_rotate or 0:g}, "
+           + (f"margin {gp.turn_margin_mm:g} mm" if gp.turn_margin_mm is not None else f"lean {gp.turn_lean:g} mm")
+           + f", lift {gp.turn_lift:g} mm, body moves {gp.turn_body_ms} ms, settle {gp.turn_settle_ms or 0} ms"]
+          if any(getattr(gp, k) is not None for k in TURN_KEYS) else []),
         "gaits (one call: duration, nominal motion, worst static margin, longest leg of the exact linkage, "
         "fastest servo)",
     ]

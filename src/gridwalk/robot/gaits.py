@@ -16,6 +16,13 @@ travel as a fraction of the call's 1.5 step lengths, 105 mm nominal):
 Reverse creep is its mirror image in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
 paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
 rotate the body by f with all feet planted. The right turn is its mirror image in y.
+The turn's structure keys (all unset: the paper's turn above) split it: with `turn_pre_rotate` = k the body
+turns k f while it leans right and the rest in the last move, so the feet swing from -k f to (1 - k) f about
+their corners (k = 0.5: twice the turn for the same reach); `turn_margin_mm` places the body, before each pair
+of steps, at the point nearest the centre that keeps that static margin in both support triangles (instead of
+the +-turn_lean_mm leans and the 1/3 rule); `turn_lift_mm` and `turn_body_move_ms` set the turn's lift and its
+body moves' time before lengthening, `turn_settle_ms` holds after each lean. A fast body move with all four feet
+down rocks the robot and makes unloaded feet slip (bench/bench_turn.py); so the turn's leans are kept small.
 
 Servo speed (a gait set with `servo_limits`): a move whose fastest servo would turn faster than the profile's
 derated `speed_limit_deg_s` is lengthened to the next whole tick that keeps it within the limit (speed is judged

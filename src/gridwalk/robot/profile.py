@@ -135,6 +135,8 @@ class Pwm:
 
 
 IK_KINDS = ("paper", "exact")
+# The gait-set keys that shape the turn beyond the paper's (GaitParams, gridwalk.robot.gaits._turn_left).
+TURN_KEYS = ("turn_pre_rotate", "turn_margin_mm", "turn_lift_mm", "turn_body_move_ms", "turn_settle_ms")
 
 
 @dataclass(frozen=True)
