@@ -1,0 +1,191 @@
+"""The turn in the twin: why faster timing alone collapses it, and the split turn that is fast. Not a test:
+`.venv/bin/python bench/bench_turn.py [--trials 30] [--jobs 2] [--fitted P3.toml]` (about 3 minutes on 2 cores).
+
+Prints:
+1. the collapse: the shipped `standard` turn with only its body moves made faster (500 -> 60 ms): yaw per call
+   in the default twin at dt 2 and 1 ms, with friction 1.0, with stiff servos (kp 2.6) and with a hold after
+   each lean; the planted feet's slip per call; and the move where the yaw is lost, with each foot's slip there;
+2. the split turn's candidates (`turn_pre_rotate`, `turn_margin_mm`, `turn_body_move_ms`, `turn_lift_mm`, and the
+   foot timing a `fast` set may use): s per call, longest leg, static margin, yaw per call in the default and the
+   fitted twin, the heading after a 3-call turn between two forward calls, the spread over `--trials`
+   randomised robots (all physical [twin] values drawn; and with the fitted values held), s per 90 deg;
+3. the time-step check of the chosen candidate.
+"Fitted twin": `--fitted P3.toml` (`gridwalk calibrate twin`'s output), else the values that command gives from
+the paper's figures (servo_kp_nm_per_rad 1.6956, pwm_clock_error -0.0026884; /work/fast/NOTES.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+FITTED = {"servo_kp_nm_per_rad": 1.6956, "pwm_clock_error": -0.0026884}
+CHOSEN = {"turn_angle_deg": 26.0, "turn_pre_rotate": 0.5, "turn_margin_mm": 12.0, "turn_body_move_ms": 200,
+          "turn_lift_mm": 20.0}
+CANDIDATES = {
+    "standard (14 deg, paper turn)": {},
+    "split 26, body 200, lift 20": CHOSEN,
+    "  + foot sub-moves 20 ms": {**CHOSEN, "foot_sub_move_ms": 20},
+    "  + foot sub-moves 20, hold 20": {**CHOSEN, "foot_sub_move_ms": 20, "touchdown_hold_ms": 20},
+    "  + foot sub-moves 20, body 160": {**CHOSEN, "foot_sub_move_ms": 20, "turn_body_move_ms": 160},
+    "  + foot sub-moves 20, body 120": {**CHOSEN, "foot_sub_move_ms": 20, "turn_body_move_ms": 120},
+    "split 27, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 27.0, "foot_sub_move_ms": 20},
+    "split 30, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 30.0, "foot_sub_move_ms": 20},
+}
+
+
+def variant(profile, **kw):
+    from gridwalk.robot.checks import check_gaits
+
+    p = replace(profile, gait=replace(profile.gait, **kw))
+    check_gaits(p)
+    return p
+
+
+def moves_of_call(profile, twin, prim="turn_left", n=3, call=1, zero=None):
+    """Simulate n calls; per move of call `call`: label, ms, yaw change (deg), each foot's ground slip (mm),
+    planted flags, fewest feet down."""
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.model import MM
+    from gridwalk.sim.runner import simulate
+
+    cmd = python_commands(profile, [{"primitive": prim, "count": n}])
+    tr = simulate(profile, twin, cmd, zero_deg=zero)
+    sch = metrics.schedule(profile, cmd.calls)
+    down = metrics.feet_down(tr, twin)
+    rows = []
+    for m in np.flatnonzero(sch.call == call):
+        i0, i1 = metrics._at(tr, sch.t0_ms[m]), metrics._at(tr, sch.t1_ms[m])
+        rows.append({"label": sch.label[m], "ms": sch.t1_ms[m] - sch.t0_ms[m],
+                     "yaw": math.degrees(metrics._wrap(tr.rpy[i1, 2] - tr.rpy[i0, 2])),
+                     "slip": np.linalg.norm(tr.feet[i1, :, :2] - tr.feet[i0, :, :2], axis=1) / MM,
+                     "planted": ~sch.lifted[m], "down": int(down[i0:i1 + 1].sum(axis=1).min())})
+    return rows, metrics.per_call(tr, cmd.calls)
+
+
+def collapse(profile) -> None:
+    from gridwalk.sim.trials import twin_of
+
+    print("1. the standard turn with faster body moves (default twin; yaw of the 2nd call, deg; planted feet's slip "
+          "summed over that call, mm; moves with fewer than 3 feet down)")
+    print(f"   {'body ms':>7} {'s/call':>6} | {'dt 2 ms':>20} | {'dt 1 ms':>20} | {'friction 1.0':>20} | "
+          f"{'servo kp 2.6':>20} | {'+200 ms hold':>20}")
+    worst = None
+    for bm in (500, 300, 200, 100, 60):
+        cells = []
+        for kw, ov in [({}, None), ({}, {"timestep_ms": 1.0}), ({}, {"friction": 1.0}),
+                       ({}, {"servo_kp_nm_per_rad": 2.6}), ({"turn_settle_ms": 200}, None)]:
+            p = variant(profile, body_move_ms=bm, **kw)
+            rows, calls = moves_of_call(p, twin_of(p, ov))
+            slip = sum(float(r["slip"][r["planted"]].sum()) for r in rows)
+            few = sum(r["down"] < 3 for r in rows)
+            cells.append(f"{calls[1].yaw_deg:5.1f} deg {slip:5.1f} mm {few:2d}")
+            if not kw and ov is None:
+                dur = sum(r["ms"] for r in rows) / 1000
+                if bm == 100:
+                    worst = rows
+        print(f"   {bm:>7} {dur:6.2f} | " + " | ".join(f"{c:>20}" for c in cells))
+    print("   where the 100 ms version loses its yaw (2nd call; slip per foot LF LR RF RR, * = lifted):")
+    for r in worst:
+        if r["label"].startswith(("lean", "rotate", "lift")) or abs(r["yaw"]) > 1.0:
+            slip = " ".join(f"{s:5.1f}{' ' if pl else '*'}" for s, pl in zip(r["slip"], r["planted"]))
+            print(f"     {r['label']:<11} {r['ms']:4.0f} ms  yaw {r['yaw']:+6.2f}  slip {slip}  feet down >= {r['down']}")
+
+
+def block_heading(profile, overrides, prim="turn_left", k=3) -> float:
+    """Heading change (deg) of k turn calls between two forward calls, to the end of the second forward call
+    (the last rotate's servo lag settles there), less the first forward call's own yaw."""
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import twin_of
+
+    cmd = python_commands(profile, [{"primitive": "forward", "count": 1}, {"primitive": prim, "count": k},
+                                    {"primitive": "forward", "count": 1}])
+    calls = metrics.per_call(simulate(profile, twin_of(profile, overrides), cmd), cmd.calls)
+    return sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg
+
+
+def candidates(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
+    from gridwalk.robot.gaits import gait, nominal_motion
+    from gridwalk.robot.kinematics import _ik
+    from gridwalk.robot.stability import gait_stability
+    from gridwalk.sim.trials import call_trials, simulate_calls
+
+    print(f"\n2. turn candidates (yaw per call = the 2nd of 3 calls; spread: mean +- std over {trials} randomised "
+          f"robots, seed {seed}; s/90 = calls per 90 deg (rounded, fitted twin) x s/call)")
+    print(f"   {'candidate':<36} {'s/call':>6} {'nom':>5} {'leg':>5} {'margin':>6} | {'default':>7} {'fitted':>7} | "
+          f"{'3 calls (def/fit)':>17} | {'random (all)':>13} {'random (fitted)':>15} | {'calls':>5} {'s/90':>5}")
+    hold = tuple(fitted)
+    for name, kw in CANDIDATES.items():
+        p = variant(profile, **kw)
+        g = gait(p, "turn_left")
+        with np.errstate(all="ignore"):
+            leg = float(np.nanmax(_ik(p.geometry, g.feet, True)[3]))
+        st = gait_stability(p, "turn_left")
+        y0 = simulate_calls(p, "turn_left", 3).yaw_deg[1]
+        y1 = simulate_calls(p, "turn_left", 3, fitted).yaw_deg[1]
+        k = max(1, round(90.0 / y1))
+        b0, b1 = block_heading(p, None, k=3), block_heading(p, fitted, k=3)
+        ra = call_trials(p, "turn_left", 3, n=trials, seed=seed, jobs=jobs)
+        rf = call_trials(p, "turn_left", 3, n=trials, seed=seed, jobs=jobs, overrides=fitted, fixed=hold)
+        falls = ra["falls"] + rf["falls"]
+        print(f"   {name:<36} {g.duration_s:6.2f} {nominal_motion(p, g).yaw_deg:5.1f} {leg:5.1f} "
+              f"{st.tick_margin_mm:6.1f} | {y0:7.2f} {y1:7.2f} | {b0:8.1f}/{b1:<8.1f} | "
+              f"{ra['yaw_deg']['mean']:6.2f}+-{ra['yaw_deg']['std']:<4.2f} {rf['yaw_deg']['mean']:8.2f}+-"
+              f"{rf['yaw_deg']['std']:<4.2f} | {k:5d} {k * g.duration_s:5.1f}" + (f"  FALLS {falls}" if falls else ""),
+              flush=True)
+        if name.startswith("  + foot sub-moves 20 ms"):
+            r = call_trials(p, "turn_right", 3, n=trials, seed=seed, jobs=jobs, overrides=fitted, fixed=hold)
+            print(f"   {'    (its turn_right, random fitted)':<36} {'':>6} {'':>5} {'':>5} {'':>6} | "
+                  f"{simulate_calls(p, 'turn_right', 3).yaw_deg[1]:7.2f} "
+                  f"{simulate_calls(p, 'turn_right', 3, fitted).yaw_deg[1]:7.2f} | "
+                  f"{block_heading(p, None, 'turn_right'):8.1f}/{block_heading(p, fitted, 'turn_right'):<8.1f} | "
+                  f"{'':>13} {r['yaw_deg']['mean']:8.2f}+-{r['yaw_deg']['std']:<4.2f} |")
+
+
+def dt_check(profile) -> None:
+    from gridwalk.sim.trials import check_dt
+
+    p = variant(profile, **CHOSEN)
+    r = check_dt(p, primitives=("turn_left", "turn_right"))
+    print(f"\n3. dt {r['timestep_ms']} -> {r['half_ms']} ms, chosen split turn: " + "; ".join(
+        f"{k} {v['at_dt']:+.2f} -> {v['at_half_dt']:+.2f} deg ({100 * v['relative_change']:.1f} %)"
+        for k, v in r["primitives"].items()))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fitted", help="a profile written by `gridwalk calibrate twin` (default: the values above)")
+    ap.add_argument("--skip-collapse", action="store_true")
+    args = ap.parse_args()
+
+    from gridwalk.robot import load_profile
+    from gridwalk.robot.twin import TWIN_FIELDS
+
+    profile = load_profile()
+    fitted = dict(FITTED)
+    if args.fitted:
+        fit = load_profile(args.fitted).twin
+        base = profile.twin
+        fitted = {k: getattr(fit, k) for k in TWIN_FIELDS if getattr(fit, k) != getattr(base, k)}
+    print(f"fitted twin: {', '.join(f'{k} = {v:.6g}' for k, v in fitted.items())}")
+    t0 = time.perf_counter()
+    if not args.skip_collapse:
+        collapse(profile)
+    candidates(profile, fitted, args.trials, args.jobs, args.seed)
+    dt_check(profile)
+    print(f"\n({time.perf_counter() - t0:.0f} s wall)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
