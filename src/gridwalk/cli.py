@@ -158,21 +158,22 @@ def cmd_batch(args) -> int:
     check_out_dir(str(out), force=args.force, inputs=inputs, kind="batch")
     tasks = batch.plan_tasks(args.maps, base, sweeps)
     console = _console(args.quiet)
-    progress = show = None
+    progress = show = after = None
     if console is not None:
         from rich.progress import Progress
 
         progress = Progress(console=console, transient=True)
         bar = progress.add_task("maps", total=len(tasks))
 
-        def show(o) -> None:
+        def show_row(o) -> None:
             progress.update(bar, advance=1, description=f"{o.row['status']:5s} {o.row['run folder']}")
-    after = None
+        show = show_row
     if args.report:
         from gridwalk.report import write as write_report
 
-        def after(run_dir) -> None:  # in the driver, once the run folder is written
+        def report_after(run_dir) -> None:  # in the driver, once the run folder is written
             write_report(run_dir)
+        after = report_after
     try:
         if progress is not None:
             progress.start()

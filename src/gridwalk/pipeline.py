@@ -46,7 +46,6 @@ class RunResult:
     per_call: PerCall | None = None  # the profile's measured per-call figures, if calibrated
     end_point: dict | None = None  # predicted end-point error of the plan (needs per_call)
     gait_set: str = "standard"  # the profile's gait set the plan's durations are of
-    gait_set: str = "standard"
 
 
 def learner_config(cfg: RunConfig, grid: Grid) -> QLearningConfig:

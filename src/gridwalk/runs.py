@@ -448,3 +448,23 @@ def _switch(tmp: Path, out: Path, force: bool, inputs, label: str, kind: str) ->
     finally:
         os.close(holder_fd)
     shutil.rmtree(holder, ignore_errors=True)
+
+
+def read_run_plan(run_dir: str | Path, need=("motion",)) -> tuple[Path, dict]:
+    """(run folder, its plan.json as a dict), read within bounds, with the keys in `need` present: the one reader
+    of a run folder's plan for the commands that take RUN_DIR (twin, stream, report)."""
+    from gridwalk.files import read_json
+
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise UserError(f"run folder {run_dir}: not a folder")
+    pj = run / "plan.json"
+    if not pj.is_file():
+        raise UserError(f"run folder {run_dir}: no plan.json (make one with `gridwalk run ... --out {run_dir}`)")
+    plan = read_json(pj, f"plan {pj}")
+    if not isinstance(plan, dict):
+        raise UserError(f"plan {pj}: not a gridwalk plan (a JSON {type(plan).__name__}, not an object)")
+    missing = [k for k in need if k not in plan]
+    if missing:
+        raise UserError(f"plan {pj}: not a gridwalk plan (no {', '.join(map(repr, missing))})")
+    return run, plan

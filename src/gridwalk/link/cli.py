@@ -7,7 +7,6 @@ import math
 import random
 import sys
 import time
-from pathlib import Path
 
 from gridwalk.errors import UserError
 
@@ -22,19 +21,15 @@ def _positive_float(name: str, v: float) -> float:
 
 def _run_plan(run_dir: str):
     from gridwalk import firmware as fwmod
-    from gridwalk.files import read_json
-    from gridwalk.link import proto
     from gridwalk.export.tables_hash import tables_hash
+    from gridwalk.link import proto
     from gridwalk.robot import load_profile
+    from gridwalk.runs import read_run_plan
 
-    run = Path(run_dir)
-    if not run.is_dir():
-        raise UserError(f"run folder {run_dir}: not a folder")
+    run, plan = read_run_plan(run_dir)
     pj = run / "plan.json"
-    if not pj.is_file():
-        raise UserError(f"run folder {run_dir}: no plan.json (make one with `gridwalk run ... --out {run_dir}`)")
     try:
-        plan = read_json(pj, f"plan {pj}")["motion"]
+        plan = plan["motion"]
         words = proto.plan_words(plan)
     except (ValueError, KeyError, TypeError) as e:
         raise UserError(f"{pj}: not a gridwalk motion plan ({e})") from None

@@ -87,6 +87,8 @@ NACK_INFO = struct.Struct("<BBH")  # acked type, reason, detail
 COUNT_BITS = 13
 MAX_COUNT = (1 << COUNT_BITS) - 1  # 8191 calls in one step
 MAX_CALLS = 65534  # calls in a whole plan (the progress counter is u16; 0xFFFF = not started)
+NOT_STARTED = 0xFFFF
+CRC_INIT, CRC_POLY = 0xFFFF, 0x1021
 STEPS_PER_CHUNK = (MAX_PAYLOAD - 2) // 2
 
 
@@ -124,12 +126,12 @@ EEPROM_WRITE_MS = 3.4
 
 # --- CRCs and hashes ---
 
-def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+def crc16(data: bytes, crc: int = CRC_INIT) -> int:
     """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, MSB first, no final xor ("123456789" -> 0x29B1)."""
     for b in data:
         crc ^= b << 8
         for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+            crc = ((crc << 1) ^ CRC_POLY) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
     return crc
 
 
@@ -328,8 +330,8 @@ def c_header() -> str:
         f"#define GWL_SOF 0x{SOF:02X}",
         f"#define GWL_MAX_PAYLOAD {MAX_PAYLOAD}",
         f"#define GWL_FRAME_OVERHEAD {FRAME_OVERHEAD}",
-        f"#define GWL_CRC_INIT 0xFFFF",
-        f"#define GWL_CRC_POLY 0x1021",
+        f"#define GWL_CRC_INIT 0x{CRC_INIT:04X}",
+        f"#define GWL_CRC_POLY 0x{CRC_POLY:04X}",
         "",
         "/* frame types */",
     ]
@@ -350,7 +352,7 @@ def c_header() -> str:
               f"#define GWL_COUNT_BITS {COUNT_BITS}",
               f"#define GWL_MAX_COUNT {MAX_COUNT}",
               f"#define GWL_MAX_CALLS {MAX_CALLS}U",
-              f"#define GWL_NOT_STARTED 0xFFFFU",
+              f"#define GWL_NOT_STARTED 0x{NOT_STARTED:04X}U",
               "", "/* EEPROM layout (bytes) */",
               f"#define GWL_EE_SIZE {e.size}",
               f"#define GWL_EE_RING_ADDR {e.ring_addr}",

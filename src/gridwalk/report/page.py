@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import html
 import re
-from pathlib import Path
 
 from gridwalk.report.data import RunFolder
 from gridwalk.report.figures import PRIM_COLOUR, step_times

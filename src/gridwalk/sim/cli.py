@@ -70,18 +70,10 @@ def _read_run(run_path: str):
     from gridwalk.firmware import load_run_profile
     from gridwalk.robot import gait_duration_s
 
-    run = Path(run_path)
-    if not run.is_dir():
-        raise UserError(f"run folder {run_path}: not a folder")
+    from gridwalk.runs import read_run_plan
+
+    run, plan = read_run_plan(run_path, need=("map", "motion", "cells"))
     pj = run / "plan.json"
-    if not pj.is_file():
-        raise UserError(f"run folder {run_path}: no plan.json (make one with `gridwalk run ... --out {run_path}`)")
-    try:
-        plan = json.loads(pj.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise UserError(f"{pj}: not valid JSON ({e})") from None
-    if not isinstance(plan, dict) or not all(k in plan for k in ("map", "motion", "cells")):
-        raise UserError(f"{pj}: not a gridwalk plan (want map, motion, cells)")
     if plan["map"] is None:
         raise UserError(f"{pj}: a plan without a map (a calibration run): the twin walks plans on their grid; "
                         f"use gridwalk.sim.trials.simulate_calls for per-call figures")

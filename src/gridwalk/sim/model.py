@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from gridwalk.robot.kinematics import theta0
 from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, RobotProfile
 from gridwalk.robot.twin import Twin
