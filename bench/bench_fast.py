@@ -132,24 +132,42 @@ def plans(profile, actions, heading, multiplier: int, turns: tuple[int, int]) ->
     return out
 
 
-VARY = ("robot", "start")
+VARY = ("run", "robot", "start")
+PER_RUN = ("friction",)  # the floor under each run; the robot's build stays
 
 
-def trial_setup(profile, overrides: dict, vary: str = "robot", vary_fitted: bool = False) -> tuple[dict, tuple]:
-    """(overrides, fixed names) of the trials. "robot": every trial another robot built from the same parts
-    (physical [twin] values drawn from their ranges, servo zero errors, start placement), the fitted values kept
-    unless `vary_fitted`; "start": the fitted robot itself, zero errors 0, put down by hand each run (start
-    position and heading sigmas only): the paper's experiment, one robot, many runs."""
+def residual_zero(sigma_deg: float, robot_seed: int):
+    """A trimmed robot's residual servo zero errors (deg, 12): what is left after `gridwalk robot trim`, drawn
+    ONCE from N(0, sigma) with `robot_seed`, the same in every run of that robot."""
+    import numpy as np
+
+    return np.random.default_rng([robot_seed, 14]).normal(0.0, sigma_deg, 12)
+
+
+def trial_setup(profile, overrides: dict, vary: str = "run", vary_fitted: bool = False, trim_sigma: float = 1.0,
+                robot_seed: int = 0) -> tuple:
+    """(profile, overrides, fixed names, residual zero errors) of the trials.
+    "run" (the headline): ONE robot, the fitted twin, trimmed (residual zero errors drawn once), walked many
+    times: each run is put down by hand (start position and heading sigmas) on a floor whose friction is drawn
+    from its range; every other physical value stays the fitted twin's.
+    "start": the same without zero errors or friction: only the start placement varies.
+    "robot": every trial another robot built from the same parts (physical [twin] values drawn from their
+    ranges, servo zero errors N(0, servo_zero_sigma_deg) per trial, start placement), the fitted values held
+    unless `vary_fitted`."""
     from gridwalk.robot.twin import TWIN_FIELDS
 
     physical = tuple(k for k, (kind, *_r) in TWIN_FIELDS.items() if kind == "physical")
     if vary == "start":
-        return {**overrides, "servo_zero_sigma_deg": 0.0}, physical
-    return overrides, () if vary_fitted else tuple(k for k in overrides if k in physical)
+        return profile, {**overrides, "servo_zero_sigma_deg": 0.0}, physical, None
+    if vary == "run":
+        z = residual_zero(trim_sigma, robot_seed)
+        return profile, overrides, tuple(k for k in physical if k not in PER_RUN), z
+    return profile, overrides, () if vary_fitted else tuple(k for k in overrides if k in physical), None
 
 
 def evaluate(profile, overrides: dict, *, trials: int = 100, seed: int = 0, jobs: int = 2, robots: int = 0,
-             vary: str = "robot", vary_fitted: bool = False, progress=None) -> dict:
+             vary: str = "run", vary_fitted: bool = False, trim_sigma: float = 1.0, robot_seed: int = 0,
+             progress=None) -> dict:
     """Every figure of a gait set (the profile's selected one) in the twin with `overrides`."""
     from gridwalk.robot import gait_duration_s
     from gridwalk.robot.stability import gait_stability
@@ -171,17 +189,20 @@ def evaluate(profile, overrides: dict, *, trials: int = 100, seed: int = 0, jobs
         "dead_reckoned_end_cm": f.plan["fixed"]["cm"],
         "plans": pl,
     }
-    t_over, fixed = trial_setup(profile, overrides, vary, vary_fitted)
+    robot, t_over, fixed, zero = trial_setup(profile, overrides, vary, vary_fitted, trim_sigma, robot_seed)
     if robots:
-        res["robots"] = {p: call_trials(profile, p, 3, robots, seed, overrides=t_over, jobs=jobs, fixed=fixed)
-                         for p in PRIMS}
+        res["robots"] = {p: call_trials(robot, p, 3, robots, seed, overrides=t_over, jobs=jobs, fixed=fixed,
+                                        zero_deg=zero) for p in PRIMS}
     if trials:
         t0 = time.perf_counter()
-        tr = run_trials(profile, pl["heading"]["steps"], rows, heading, n=trials, seed=seed, overrides=t_over,
-                        jobs=jobs, fixed=fixed, progress=progress)
+        tr = run_trials(robot, pl["heading"]["steps"], rows, heading, n=trials, seed=seed, overrides=t_over,
+                        jobs=jobs, fixed=fixed, progress=progress, zero_deg=zero)
         res["trials"] = {k: v for k, v in tr.items() if k != "trials"}
         res["trials"]["wall_s"] = round(time.perf_counter() - t0, 1)
         res["trials"]["vary"] = vary
+        if zero is not None:
+            res["trials"]["robot"] = {"trim_sigma_deg": trim_sigma, "robot_seed": robot_seed,
+                                      "zero_deg": [round(float(v), 3) for v in zero]}
         res["trials"]["fixed"] = sorted(fixed)
         res["trials"]["falls"] = tr["outcomes"].get("fell", 0)
     return res
@@ -211,7 +232,12 @@ def describe(r: dict) -> list[str]:
         lines.append(f"  paper route, {mode} mode: {p['calls']} calls, {p['robot_s']:.1f} s of robot time")
     if "trials" in r:
         t = r["trials"]
-        held = "every physical value" if t["vary"] == "start" else (", ".join(t["fixed"]) or "none")
+        held = {"start": "every physical value",
+                "run": "every physical value but friction"}.get(t["vary"], ", ".join(t["fixed"]) or "none")
+        if "robot" in t:
+            rb = t["robot"]
+            held += (f"; trimmed robot {rb['robot_seed']}: residual zero errors N(0, {rb['trim_sigma_deg']:g} deg) "
+                     f"drawn once, worst {max(abs(v) for v in rb['zero_deg']):.2f} deg")
         lines.append(f"  {t['n']} trials (seed {t['seed']}, vary {t['vary']}, held: {held}): success "
                      f"{100 * t['success_rate']:.0f} %, outcomes {t['outcomes']}, end error "
                      f"{t['end_error_cm']['mean']:.1f} cm mean / {t['end_error_cm']['max']:.1f} max, faults "
@@ -229,7 +255,12 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--vary", choices=VARY, action="append",
-                    help="what differs between trials: robot (default; other robots of the same parts) and/or start")
+                    help="what differs between trials: run (default: one trimmed fitted robot, start and floor), "
+                         "start (the fitted robot without zero errors, start only), robot (other robots of the same parts)")
+    ap.add_argument("--trim-sigma", type=float, default=1.0,
+                    help="--vary run: residual zero error sigma after trimming (deg), drawn once (default 1)")
+    ap.add_argument("--robot-seed", type=int, action="append",
+                    help="--vary run: which trimmed robot(s) (default 0)")
     ap.add_argument("--zero-sigma", type=float, default=None,
                     help="servo zero error sigma (deg) of the trials instead of [twin]'s (a trimmed robot: about 1)")
     ap.add_argument("--vary-fitted", action="store_true", help="draw the fitted [twin] values from their ranges too")
@@ -244,11 +275,13 @@ def main() -> int:
         overrides["servo_zero_sigma_deg"] = args.zero_sigma
     out = []
     for name in args.gait_set or ["fast"]:
-        for vary in args.vary or ["robot"]:
-            r = evaluate(base.with_gait_set(name), overrides, trials=args.trials, seed=args.seed, jobs=args.jobs,
-                         robots=args.robots, vary=vary, vary_fitted=args.vary_fitted)
-            print("\n".join(describe(r)), flush=True)
-            out.append(r)
+        for vary in args.vary or ["run"]:
+            for robot_seed in (args.robot_seed or [0]) if vary == "run" else [0]:
+                r = evaluate(base.with_gait_set(name), overrides, trials=args.trials, seed=args.seed,
+                             jobs=args.jobs, robots=args.robots, vary=vary, vary_fitted=args.vary_fitted,
+                             trim_sigma=args.trim_sigma, robot_seed=robot_seed)
+                print("\n".join(describe(r)), flush=True)
+                out.append(r)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
     return 0

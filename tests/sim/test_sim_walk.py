@@ -89,6 +89,17 @@ def test_randomised_trials_are_reproducible(profile):
     assert 0.0 <= a["success_rate"] <= 1.0 and sum(a["outcomes"].values()) == 2
 
 
+def test_trials_of_one_robot_keep_its_zero_errors(profile):
+    """zero_deg: one robot's own servo zero errors in every trial; every other draw stays what it was."""
+    plan, rows = [{"primitive": "stand", "count": 1}], ("SG",)
+    z = [0.5, -0.25, 1.0, 0.0, 0.0, 0.75, 0.0, 0.0, -1.0, 0.0, 0.0, 0.25]
+    a = run_trials(profile, plan, rows, "Right", n=2, seed=3)
+    b = run_trials(profile, plan, rows, "Right", n=2, seed=3, zero_deg=z)
+    assert all(t["zero_deg"] == z for t in b["trials"])
+    assert [t["params"] for t in a["trials"]] == [t["params"] for t in b["trials"]]
+    assert [t["start_offset"] for t in a["trials"]] == [t["start_offset"] for t in b["trials"]]
+
+
 def test_halving_the_time_step_changes_forward_travel_little(profile):
     r = check_dt(profile, n_calls=2, primitives=("forward",))
     f = r["primitives"]["forward"]

@@ -134,9 +134,11 @@ def sample_trial(profile: RobotProfile, twin: Twin, rng: np.random.Generator, fi
 
 
 def _trial(args) -> dict:
-    profile, plan, grid_rows, heading, twin, seed_seq, commands, fixed = args
+    profile, plan, grid_rows, heading, twin, seed_seq, commands, fixed, robot_zero = args
     rng = np.random.default_rng(seed_seq)
     t, zero, off = sample_trial(profile, twin, rng, fixed)
+    if robot_zero is not None:  # one robot's own zero errors (drawn anyway: the other draws stay the same)
+        zero = robot_zero
     # A trial stops once its outcome is decided (a fall, an obstacle, off the grid): its end point is that place.
     run = run_plan(profile, plan, grid_rows, heading, twin=t, commands=commands, zero_deg=zero, start_offset=off,
                    stop_at_outcome=True, ticks=False)
@@ -170,15 +172,17 @@ def ellipse90(xy: np.ndarray) -> dict | None:
 
 def run_trials(profile: RobotProfile, plan, grid_rows, heading: str = "Down", n: int = 30, seed: int = 0, *,
                overrides: dict | None = None, commands: Commands | None = None, jobs: int = 1,
-               fixed=(), progress=None) -> dict:
+               fixed=(), progress=None, zero_deg=None) -> dict:
     """`n` randomised trials of a plan (seeded: trial i always draws from SeedSequence(seed).spawn(n)[i]).
     Returns success rate, outcome counts, end-point scatter (mean, 90 % ellipse), per-call dx / yaw
-    (mean +- std over every call of every trial) and each trial's record. `progress(i)` is called per trial."""
+    (mean +- std over every call of every trial) and each trial's record. `progress(i)` is called per trial.
+    `zero_deg` (12 servo zero errors): one robot's own, in every trial, instead of a draw per trial."""
     if not isinstance(n, int) or n < 1:
         raise UserError(f"trials must be an integer >= 1, got {n!r}")
     twin = twin_of(profile, overrides)
     seqs = np.random.SeedSequence(seed).spawn(n)
-    tasks = [(profile, plan, tuple(grid_rows), heading, twin, s, commands, tuple(fixed)) for s in seqs]
+    zero = _zero(zero_deg)
+    tasks = [(profile, plan, tuple(grid_rows), heading, twin, s, commands, tuple(fixed), zero) for s in seqs]
     results: list[dict] = []
     if jobs > 1 and n > 1:
         import multiprocessing as mp
@@ -229,8 +233,9 @@ def summarise_trials(results: list[dict], seed: int) -> dict:
 
 
 def _call_trial(args) -> dict:
-    profile, primitive, n_calls, twin, seed_seq, fixed = args
+    profile, primitive, n_calls, twin, seed_seq, fixed, robot_zero = args
     t, zero, _ = sample_trial(profile, twin, np.random.default_rng(seed_seq), fixed)
+    zero = zero if robot_zero is None else robot_zero
     cmd = python_commands(profile, [{"primitive": primitive, "count": n_calls}])
     tr = simulate(profile, t, cmd, zero_deg=zero)
     m = metrics.per_call(tr, cmd.calls)
@@ -239,12 +244,15 @@ def _call_trial(args) -> dict:
 
 
 def call_trials(profile: RobotProfile, primitive: str, n_calls: int = 3, n: int = 30, seed: int = 0, *,
-                overrides: dict | None = None, jobs: int = 1, fixed=()) -> dict:
+                overrides: dict | None = None, jobs: int = 1, fixed=(), zero_deg=None) -> dict:
     """Per-call figures of one gait over n randomised robots (drawn as run_trials draws them; same seed, same
     robots), on open floor: n_calls calls each, the first dropped (it starts from the settled stand). Returns
-    dx_mm, dy_mm, yaw_deg as mean and std over every kept call, the spread of the robots' means, and falls."""
+    dx_mm, dy_mm, yaw_deg as mean and std over every kept call, the spread of the robots' means, and falls.
+    `zero_deg` as run_trials'."""
     twin = twin_of(profile, overrides)
-    tasks = [(profile, primitive, n_calls, twin, s, tuple(fixed)) for s in np.random.SeedSequence(seed).spawn(n)]
+    zero = _zero(zero_deg)
+    tasks = [(profile, primitive, n_calls, twin, s, tuple(fixed), zero)
+             for s in np.random.SeedSequence(seed).spawn(n)]
     if jobs > 1 and n > 1:
         import multiprocessing as mp
 
