@@ -1,18 +1,17 @@
-"""A gait set on the paper route in the fitted twin (issue 14, part 6). Not a test: `make bench` or
-`.venv/bin/python bench/bench_fast.py [--gait-set fast] [--trials 100] [--seed 0] [--jobs 2]`.
+"""A gait set on the paper route in the fitted twin (issue 14, part 6). Not a test:
+`.venv/bin/python bench/bench_fast.py [--gait-set fast] [--vary run|start|robot] [--trials 100] [--seed 1]`.
 
 1. the fitted twin: the shipped profile's [twin] with the values `gridwalk calibrate twin` fits to the paper's
    figures (`calibrate fit --forward-cm 50 --forward-calls 10 --left-deg 100 --left-calls 10 --right-deg 95
    --right-calls 10 --gait-set paper`, then `calibrate twin`), made in a temporary folder unless `--fitted P3`;
-2. the gait set's per-call figures in that twin (`simulate_calls`, nominal robot; `call_trials`, randomised
-   robots) and the counts they give, by `calibrate.fit` as a measured run would: forward calls per cell and turn
-   calls per 90 deg each way;
+2. the gait set's per-call figures in that twin (`simulate_calls`, nominal robot; `call_trials`, randomised)
+   and the counts they give, by `calibrate.fit` as a measured run would: forward calls per cell and turn calls
+   per 90 deg each way; the swing foot's clearance;
 3. the paper route (`gridwalk.run("4x4")`) planned with those counts: robot time in heading and paper mode;
-4. `run_trials` of the heading plan: success rate, outcomes, falls and faults, end-point error. The fitted
-   parameters stay at their fitted values in every trial (they are what the calibration measured); everything
-   else physical is drawn from its range, with servo zero errors and the start placement (`--vary-fitted` draws
-   the fitted ones too).
-`--json OUT` writes every figure. The figures in docs/benchmarks.md ("Fast gait") come from this script.
+4. `run_trials` of the heading plan: success rate, outcomes, falls and faults, end-point error, with what
+   differs between trials chosen by `--vary` (see `trial_setup`): `run` (the headline: one trimmed fitted
+   robot walked many times), `start`, or `robot` (other robots built from the same parts).
+`--json OUT` writes every figure. The figures in docs/benchmarks.md ("The fast gait set") come from this script.
 """
 
 from __future__ import annotations
