@@ -19,13 +19,33 @@ def rebind(fn, names: dict):
     return new
 
 
+def _numba():
+    """numba, imported without its probe of scipy's BLAS. numba.np.arraymath imports scipy.linalg when scipy is
+    installed (0.2-0.4 s: as long as the whole paper-map run) only to know whether np.dot and friends can be
+    compiled; gridwalk's loops use no linear algebra. Hiding scipy.linalg during that one import makes the probe
+    answer "no BLAS" at once; where scipy.linalg is loaded already, nothing is hidden."""
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        import numba
+
+        return numba
+    sys.modules["scipy.linalg"] = None  # `import scipy.linalg...` now raises ImportError
+    try:
+        import numba
+        import numba.np.arraymath  # noqa: F401  (the probe runs here)
+    finally:
+        if "scipy.linalg" in sys.modules and sys.modules["scipy.linalg"] is None:
+            del sys.modules["scipy.linalg"]
+    return numba
+
+
 def compiled(fn, helpers: tuple = ()):
     """numba-compiled fn; `helpers` are the plain functions fn calls, compiled first (in order, each seeing
     the ones before it)."""
     key = (fn, helpers)
     if key not in _cache:
-        import numba
-
+        numba = _numba()
         jit = numba.njit(cache=True, nogil=True)
         done: dict = {}
         for h in helpers:

@@ -119,8 +119,8 @@ class Run:
         return write(self.folder, force=force).html
 
     def figure(self, name: str):
-        """One of the report's figures as a matplotlib Figure: grid, training, plan (firmware, twin after those
-        stages ran on the saved folder). Needs the run saved: `run.save(...)` first."""
+        """One of the report's figures as a picture (`.png()` -> bytes; a notebook shows it): grid, training,
+        plan (firmware, twin after those stages ran on the saved folder). Needs the run saved: `run.save(...)`."""
         from gridwalk.report import figure
 
         if self.folder is None:

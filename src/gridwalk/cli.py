@@ -89,20 +89,17 @@ RUN_FILES = ["plan.json", "dataArray.h", "q_table.npy", "q_table.csv", "training
              "robot.toml"]
 
 
-def _start_painter(args):
-    """The report's helper process, started as soon as the input is known to be good, so that it imports
-    matplotlib on the other core while this one learns (gridwalk.report.painter); None with --no-report or
-    without matplotlib."""
+def _report_wanted(args) -> bool:
+    """Whether `run` draws RUN_DIR/report/: not with --no-report or GRIDWALK_NO_REPORT=1, nor without Pillow."""
     if args.no_report or os.environ.get("GRIDWALK_NO_REPORT", "") not in ("", "0"):
-        return None
+        return False
     from gridwalk.report import available
     from gridwalk.report.build import NOT_AVAILABLE
-    from gridwalk.report.painter import Painter
 
     if not available():
         print(f"note: no report/: {NOT_AVAILABLE}; --no-report skips it", file=sys.stderr)
-        return None
-    return Painter.start()
+        return False
+    return True
 
 
 def cmd_run(args) -> int:
@@ -115,25 +112,23 @@ def cmd_run(args) -> int:
     out = cfg.out or str(Path("runs") / safe_name(Path(cfg.map).stem))
     inputs = (cfg.map, cfg.profile, args.config)
     check_out_dir(out, force=args.force, inputs=inputs, kind="run")
-    rows = read_map(cfg.map)  # bad input fails here, before the report's helper is started
-    painter = _start_painter(args)
-    try:
-        from gridwalk import pipeline
+    rows = read_map(cfg.map)
+    report = _report_wanted(args)
+    from gridwalk import pipeline
 
-        console = _console(args.quiet)
-        if console is None:
-            res = pipeline.compute(cfg, rows=rows)
-        else:
-            with console.status("learning ..."):
-                res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
-        plan = pipeline.write(res, out, force=args.force, inputs=inputs)
-        files = list(RUN_FILES)
-        if painter is not None:
-            drawn = painter.draw(out)
-            files.append(f"report/ ({', '.join(drawn.pictures)}, report.html)")
-    finally:
-        if painter is not None:
-            painter.close()
+    console = _console(args.quiet)
+    if console is None:
+        res = pipeline.compute(cfg, rows=rows)
+    else:
+        with console.status("learning ..."):
+            res = pipeline.compute(cfg, on_attempt=_attempt_printer(console), rows=rows)
+    plan = pipeline.write(res, out, force=args.force, inputs=inputs)
+    files = list(RUN_FILES)
+    if report:
+        from gridwalk.report import write as write_report
+
+        drawn = write_report(out)
+        files.append(f"report/ ({', '.join(drawn.pictures)}, report.html)")
     if not args.quiet:
         _say(summary_table(plan, out, cfg.motion, files, time.perf_counter() - t0))
     return 0

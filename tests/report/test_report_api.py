@@ -47,6 +47,6 @@ def test_report_and_figures_of_a_saved_run(tmp_path):
         r.figure("grid")
     html = r.report(tmp_path / "p")
     assert html == tmp_path / "p" / "report" / "report.html" and html.is_file()
-    fig = r.figure("grid")
-    assert len(fig.axes) == 3  # values (with its colour bar) and the route
+    fig = r.figure("grid")  # a picture a notebook shows as it is
+    assert fig.size == (1200, 714) and fig._repr_png_() == (html.parent / "grid.png").read_bytes()
     assert "Down Down Right Down Right Right" in repr(r)

@@ -249,15 +249,6 @@ def test_real_trials_are_drawn_as_fig6_and_kept_for_redraws(paper_copy, tmp_path
     assert {p.name: p.read_bytes() for p in report.iterdir()} == before
 
 
-def test_drawing_on_both_cores_gives_the_same_pictures(paper_run):
-    # In a fresh process, as the report's helper does it: forking this test process (with its threads) is not.
-    code = ("import sys; from gridwalk.report import data; from gridwalk.report.build import _draw; "
-            "run = data.load(sys.argv[1]); names = ['grid', 'training', 'plan']; "
-            "print(_draw(run, names, fork=True) == _draw(run, names, fork=False))")
-    out = subprocess.run([sys.executable, "-c", code, str(paper_run)], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "True"
-
-
 def test_a_report_folder_gridwalk_did_not_write_is_kept_unless_forced(paper_copy, capsys):
     import shutil
 

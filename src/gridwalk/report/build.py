@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import io
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,18 +51,13 @@ class Written:
 
 
 def figure(run_dir_or_run, name: str):
-    """One figure of a run folder as a matplotlib Figure (None if the run has nothing to draw for it)."""
+    """One figure of a run folder as a Canvas (`.png()` -> bytes; a notebook shows it), None if the run has
+    nothing to draw for it."""
     run = run_dir_or_run if isinstance(run_dir_or_run, RunFolder) else load(run_dir_or_run)
     if name not in FIGURES:
         raise UserError(f"figure {name!r}: want one of {', '.join(FIGURES)}")
     draw, have, _ = FIGURES[name]
     return draw(run) if have(run) else None
-
-
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    figures.save(fig, buf)
-    return buf.getvalue()
 
 
 def _foreign_png(path: Path) -> bytes | None:
@@ -78,48 +71,17 @@ def _foreign_png(path: Path) -> bytes | None:
 
 
 def available() -> bool:
-    """Whether matplotlib (the `report` extra) is installed."""
+    """Whether Pillow (the `report` extra) is installed."""
     import importlib.util
 
-    return importlib.util.find_spec("matplotlib") is not None
+    return importlib.util.find_spec("PIL") is not None
 
 
-NOT_AVAILABLE = "matplotlib is not installed (pip install 'gridwalk[report]')"
-
-
-def _draw(run: RunFolder, names: list[str], fork: bool) -> dict[str, bytes]:
-    """PNG bytes of each named figure. With fork (the report's own helper process only: single-threaded and
-    with matplotlib loaded), a forked copy draws the first figure on the other core while this process draws
-    the rest; if the copy fails, the figure is drawn here, so its error surfaces as it would without fork."""
-    def png(name):
-        fig = FIGURES[name][0](run)
-        return None if fig is None else _png(fig)
-
-    if not (fork and len(names) > 1 and hasattr(os, "fork")):
-        return {n: png(n) for n in names}
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the copy: draw, send, leave without running anything of the parent's
-        code = 1
-        try:
-            os.close(r)
-            data = png(names[0]) or b""
-            with os.fdopen(w, "wb") as f:
-                f.write(data)
-            code = 0
-        finally:
-            os._exit(code)
-    os.close(w)
-    out = {n: png(n) for n in names[1:]}
-    with os.fdopen(r, "rb") as f:
-        first = f.read()
-    _, status = os.waitpid(pid, 0)
-    out[names[0]] = first if status == 0 and first else png(names[0])
-    return {n: out[n] for n in names}
+NOT_AVAILABLE = "Pillow is not installed (pip install 'gridwalk[report]')"
 
 
 def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float | None = None,
-          fork: bool = False, force: bool = False) -> Written:
+          force: bool = False) -> Written:
     """RUN_DIR/report/: one PNG per figure the run has data for, and report.html that embeds them all.
     trials: a CSV of real trials in the paper's form (see gridwalk.calibrate.trials), drawn as Fig. 6."""
     from gridwalk.report.page import render
@@ -129,7 +91,7 @@ def write(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float 
         raise UserError(f"report: {NOT_AVAILABLE}")
     run = load(run_dir, trials, cell_cm)
     names = [name for name, (_, have, _) in FIGURES.items() if have(run)]
-    pngs = _draw(run, names, fork)
+    pngs = {n: (None if (fig := FIGURES[n][0](run)) is None else fig.png()) for n in names}
     # (file, name, png, caption) of every figure drawn
     drawn = [(f"{n}.png", n, pngs[n], FIGURES[n][2]) for n in names if pngs[n] is not None]
     others = [(title, data) for title, p in run.pictures if (data := _foreign_png(p)) is not None]
