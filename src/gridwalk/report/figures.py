@@ -509,12 +509,12 @@ def twin(run: RunFolder) -> Canvas | None:
     per_call = {**(tw.get("per_call") or {}), **((trials or {}).get("per_call") or {})}  # trials' when they have it
     if not len(ends) and not per_call:
         return None
-    W, B, H, top = 11.0, 0.75, 3.6, 1.15
+    W, B, H, top = 11.8, 0.75, 3.6, 1.15
     c = Canvas(W, B + H + top)
     n = f"{trials['n']} randomised trials (seed {trials.get('seed')})" if trials else "the nominal run"
     c.title("Digital twin: the plan walked in MuJoCo before the robot walks it",
             f"{n}, {tw.get('driver', 'python')} driver; gridwalk twin RUN_DIR")
-    x = 0.9
+    x = 1.05
     if len(ends):
         half = float(tw.get("cell_cm", 45.5)) / 2
         lim = max(half * 1.6, float(np.abs(ends).max()) * 1.15)
@@ -523,27 +523,31 @@ def twin(run: RunFolder) -> Canvas | None:
         sq = [-half, half, half, -half, -half]
         ax.line(sq, [-half, -half, half, half, -half], BLACK, 1.0, dash=True)
         ticks = nice_ticks(-lim, lim, most=7)
-        ax.frame(xlabel="x: along the columns (cm)", ylabel="y: towards the top row (cm)", xticks=ticks, yticks=ticks,
-                 grid="xy")
-        for (ex, ey), ok in zip(ends, reached):
-            ax.marker(ex, ey, "o" if ok else "x", 5.5 if ok else 6.5, GREEN if ok else VERMILION, GREEN, 0.0)
-        legend = [("patch", FREE, "the goal cell (dashed)"), ("o", GREEN, f"reached the goal cell ({int(reached.sum())})",
-                                                              GREEN),
-                  ("x", VERMILION, f"missed ({int((~reached).sum())})")]
+        ax.frame(xlabel="x from the goal centre (cm), along the columns",
+                 ylabel="y from the goal centre (cm),\ntowards the top row", xticks=ticks, yticks=ticks, grid="xy")
+        legend = [("patch", FREE, "the goal cell (dashed)")]
         ell = (trials or {}).get("end_point")
         if ell and goal:
             cx, cy = (np.asarray(ell["mean_mm"], dtype=float) - np.asarray(goal, dtype=float)[:2]) / 10
             a, b = (2 * float(v) / 10 for v in ell["semi_axes_mm"])
             _ellipse(ax, (cx, cy), a, b, float(ell["angle_deg"]), BLUE, 1.8)
-            legend.append(("line", BLUE, "90 % of end points"))
+        for (ex, ey), ok in zip(ends, reached):
+            ax.marker(ex, ey, "o" if ok else "x", 5.5 if ok else 6.5, GREEN if ok else VERMILION, GREEN, 0.0)
         ax.marker(0, 0, "*", 11, YELLOW, BLACK, 0.8)
+        why = {k: v for k, v in ((trials or {}).get("outcomes") or {}).items() if k != "reached_goal" and v}
+        missed = int((~reached).sum())
+        legend += [("o", GREEN, f"reached the goal cell ({int(reached.sum())})", GREEN),
+                   ("x", VERMILION, f"missed ({missed}" + (": " + ", ".join(
+                       f"{k.replace('_', ' ')} {v}" for k, v in why.items()) if why and missed else "") + ")")]
+        if ell and goal:
+            legend.append(("line", BLUE, "90 % of end points"))
         legend.append(("*", YELLOW, "goal centre"))
         rate = (trials or {}).get("success_rate")
         ax.title("where the walk ends, around the goal" +
                  (f"\n{100 * float(rate):.0f} % of the trials reach the goal cell" if rate is not None
                   else f"\noutcome: {tw.get('outcome', '?').replace('_', ' ')}"))
         c.legend(x + H + 0.15, B + H, legend, size=8.5)
-        x += H + 2.6
+        x += H + 3.0
     if per_call:
         names = [p for p in PRIM_COLOUR if p in per_call]
         w = (W - x - 0.3 - 1.0) / 2
