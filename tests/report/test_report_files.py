@@ -4,6 +4,7 @@ with every picture embedded and the tables a reader needs; when it is drawn and 
 import base64
 import csv
 import json
+import os
 import re
 import subprocess
 import sys
@@ -204,6 +205,18 @@ def test_import_gridwalk_stays_light():
     assert loaded("import gridwalk; gridwalk.run") == "[]"  # the API loads the pipeline when called
     assert loaded("import gridwalk") == "[]"
     assert loaded("import gridwalk.report, gridwalk.cli; gridwalk.cli.build_parser()") == "['numpy']"
+
+
+def test_a_run_draws_its_report_without_the_slow_imports(tmp_path):
+    # What keeps `gridwalk run` with its report near 1 s warm (docs/benchmarks.md): no matplotlib (0.5 s to
+    # import), and numba without its probe of scipy.linalg (0.2-0.4 s). Measured in bench/, not timed here.
+    (tmp_path / "paper.txt").write_text("\n".join(PAPER) + "\n")
+    code = ("import sys; from gridwalk.cli import main; "
+            f"assert main(['run', '--map', {str(tmp_path / 'paper.txt')!r}, '--out', {str(tmp_path / 'p')!r}, '--quiet']) == 0; "
+            "print(sorted(m for m in ('matplotlib', 'scipy.linalg', 'PIL') if m in sys.modules))")
+    env = {k: v for k, v in os.environ.items() if k != "GRIDWALK_NO_REPORT"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert out.stdout.strip() == "['PIL']" and (tmp_path / "p" / "report" / "grid.png").is_file()
 
 
 def test_a_calibration_run_has_a_report_without_a_map(tmp_path):
