@@ -46,17 +46,17 @@ def test_body_moves_are_eased_pieces():
     x = np.array([g.feet[i - 1, 0, 0] for i in centre] + [g.feet[centre[-1], 0, 0]])
     step = -np.diff(x)  # feet move back as the body moves forward
     assert step / step.sum() == pytest.approx([0.25, 0.5, 0.25], abs=0.01)
-    assert (g.ms[centre] >= 100).all()
+    assert (g.ms[centre] >= 100).all()  # 340 ms in pieces of 113 and 114, each lengthened to whole ticks if need be
 
 
 def test_fast_set_on_the_paper_route():
     std = gridwalk.run("4x4", seed=0).robot_seconds
     fast = gridwalk.run("4x4", seed=0, gait_set="fast").robot_seconds
     assert std["heading"] == pytest.approx(461.9, abs=0.05)
-    assert gait_duration_s(FAST, "forward") == pytest.approx(4.22)
+    assert gait_duration_s(FAST, "forward") == pytest.approx(4.26)
     assert gait_duration_s(FAST, "turn_left") == pytest.approx(1.84)
-    assert fast["heading"] == pytest.approx(117.8, abs=0.05)  # 24 x 4.22 s + 9 x 1.84 s
-    assert fast["paper"] == pytest.approx(134.4, abs=0.05)
+    assert fast["heading"] == pytest.approx(118.8, abs=0.05)  # 24 x 4.26 s + 9 x 1.84 s
+    assert fast["paper"] == pytest.approx(135.4, abs=0.05)
 
 
 def test_fast_set_walks_in_the_fitted_twin():
@@ -65,8 +65,8 @@ def test_fast_set_walks_in_the_fitted_twin():
 
     r = simulate_calls(FAST, "forward", 3, FITTED)
     assert not r.fell and not any(v["count"] for v in r.faults.values())
-    # bench/bench_fast.py: 114.3 mm and +0.2 deg per call (the first call starts from the settled stand)
-    assert r.dx_mm[1:] == pytest.approx(114.3, abs=3.0)
+    # bench/bench_fast.py: 115.9 mm and -0.2 deg per call (the first call starts from the settled stand)
+    assert r.dx_mm[1:] == pytest.approx(115.9, abs=3.0)
     assert np.abs(r.yaw_deg[1:]).max() < 1.0
     t = simulate_calls(FAST, "turn_left", 2, FITTED)
     assert not t.fell and t.yaw_deg[1] == pytest.approx(29.6, abs=1.5)  # 3 calls per 90 deg
