@@ -9,7 +9,9 @@ Prints:
    foot timing a `fast` set may use): s per call, longest leg, static margin, yaw per call in the default and the
    fitted twin, the heading after a 3-call turn between two forward calls, the spread over `--trials`
    randomised robots (all physical [twin] values drawn; and with the fitted values held), s per 90 deg;
-3. the time-step check of the chosen candidate.
+3. the time-step check of the chosen candidate;
+4. a 90 deg turn (3 calls between two forward calls) on `--trials` randomised robots, fitted values held
+   (the standard turn's 6 calls for scale).
 "Fitted twin": `--fitted P3.toml` (`gridwalk calibrate twin`'s output), else the values that command gives from
 the paper's figures (servo_kp_nm_per_rad 1.6956, pwm_clock_error -0.0026884; /work/fast/NOTES.md).
 """
@@ -111,6 +113,52 @@ def block_heading(profile, overrides, prim="turn_left", k=3) -> float:
     return sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg
 
 
+def _block_trial(args):
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import sample_trial
+
+    profile, twin, seq, fixed, prim, k = args
+    t, zero, _ = sample_trial(profile, twin, np.random.default_rng(seq), fixed)
+    cmd = python_commands(profile, [{"primitive": "forward", "count": 1}, {"primitive": prim, "count": k},
+                                    {"primitive": "forward", "count": 1}])
+    tr = simulate(profile, t, cmd, zero_deg=zero)
+    calls = metrics.per_call(tr, cmd.calls)
+    if tr.fell_at is not None or len(calls) < k + 2:
+        return None
+    return sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg
+
+
+def block_trials(profile, fitted: dict, n: int, seed: int, jobs: int, prim="turn_left", k=3) -> np.ndarray:
+    """The heading change of a k-call turn between two forward calls (as block_heading) on n randomised robots
+    drawn as `run_trials` draws them (seed, spawned sequences) with the fitted values held; NaN for a fall."""
+    from gridwalk.sim.trials import twin_of
+
+    twin = twin_of(profile, fitted)
+    tasks = [(profile, twin, s, tuple(fitted), prim, k) for s in np.random.SeedSequence(seed).spawn(n)]
+    if jobs > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(jobs) as pool:
+            out = pool.map(_block_trial, tasks)
+    else:
+        out = [_block_trial(t) for t in tasks]
+    return np.array([np.nan if v is None else v for v in out])
+
+
+def turn_blocks(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
+    p = variant(profile, **CANDIDATES["  + foot sub-moves 20 ms"])
+    print(f"\n4. a 90 deg turn (3 calls between two forward calls) on {trials} randomised robots, fitted values held "
+          f"(chosen split turn, foot sub-moves 20 ms; standard: 6 calls, for scale):")
+    for what, q, prim, k in [("split", p, "turn_left", 3), ("split", p, "turn_right", 3),
+                             ("standard", profile, "turn_left", 6)]:
+        h = block_trials(q, fitted, trials, seed, jobs, prim, k)
+        ok = h[np.isfinite(h)]
+        print(f"   {what:<8} {prim:<10} x{k} {np.mean(ok):+6.1f} +- {np.std(ok):.1f} deg (min {np.min(ok):+.1f}, max {np.max(ok):+.1f}; "
+              f"|error| > 10 deg: {int((np.abs(np.abs(ok) - 90) > 10).sum())} of {len(ok)}; falls {int((~np.isfinite(h)).sum())})")
+
+
 def candidates(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
     from gridwalk.robot.gaits import gait, nominal_motion
     from gridwalk.robot.kinematics import _ik
@@ -183,6 +231,7 @@ def main() -> int:
         collapse(profile)
     candidates(profile, fitted, args.trials, args.jobs, args.seed)
     dt_check(profile)
+    turn_blocks(profile, fitted, args.trials, args.jobs, args.seed)
     print(f"\n({time.perf_counter() - t0:.0f} s wall)")
     return 0
 
