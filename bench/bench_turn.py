@@ -213,6 +213,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fitted", help="a profile written by `gridwalk calibrate twin` (default: the values above)")
+    ap.add_argument("--zero-sigma", type=float, help="servo zero errors of the randomised robots, deg (default: the "
+                    "profile's 3, untrimmed; 0.5-1 for trimmed robots)")
     ap.add_argument("--skip-collapse", action="store_true")
     args = ap.parse_args()
 
@@ -225,6 +227,8 @@ def main() -> int:
         fit = load_profile(args.fitted).twin
         base = profile.twin
         fitted = {k: getattr(fit, k) for k in TWIN_FIELDS if getattr(fit, k) != getattr(base, k)}
+    if args.zero_sigma is not None:
+        fitted["servo_zero_sigma_deg"] = args.zero_sigma
     print(f"fitted twin: {', '.join(f'{k} = {v:.6g}' for k, v in fitted.items())}")
     t0 = time.perf_counter()
     if not args.skip_collapse:
