@@ -62,7 +62,7 @@ def test_turn_keys_are_read_inherited_and_checked(tmp_path):
         with pytest.raises(UserError, match=rf"\[gait\.sets\.quick\]\.{key} {why}"):
             _profile(tmp_path, **{**SPLIT, key: bad})
     # A margin no body position can keep is refused when the profile is loaded, naming the key.
-    with pytest.raises(UserError, match="turn_margin_mm = 40: no body position"):
+    with pytest.raises(UserError, match="robot.toml: gait set .quick.: turn_margin_mm = 40: no body position"):
         _profile(tmp_path, **{**SPLIT, "turn_margin_mm": 40.0})
 
 

@@ -173,7 +173,11 @@ def _turn_left(profile: RobotProfile) -> Gait:
         back = target[0, LF] - b.corner[0, LF]
         at = [(back / 3, -e), (2 * back / 3, +e)]
     else:
-        at = turn_body_points(b.corner, target, order, g.turn_margin_mm)
+        try:
+            at = turn_body_points(b.corner, target, order, g.turn_margin_mm)
+        except UserError as e:
+            raise UserError(f"robot profile {profile.source or profile.name}: gait set {profile.gait_set!r}: "
+                            f"{e}") from None
     # The body turns by turn_pre_rotate * f before the steps (feet then start behind their corners, end ahead
     # of them) and the rest after them, with all feet planted.
     yaw = (g.turn_pre_rotate or 0.0) * f
