@@ -11,7 +11,8 @@ Prints:
    randomised robots (all physical [twin] values drawn; and with the fitted values held), s per 90 deg;
 3. the time-step check of the chosen candidate;
 4. a 90 deg turn (3 calls between two forward calls) on `--trials` randomised robots, fitted values held
-   (the standard turn's 6 calls for scale).
+   (the standard turn's 6 calls for scale);
+5. three trimmed robots (residual zero errors sigma 0.75 deg drawn once each) on floors of friction 0.4 ... 1.0.
 "Fitted twin": `--fitted P3.toml` (`gridwalk calibrate twin`'s output), else the values that command gives from
 the paper's figures (servo_kp_nm_per_rad 1.6956, pwm_clock_error -0.0026884; /work/fast/NOTES.md).
 """
@@ -159,6 +160,33 @@ def turn_blocks(profile, fitted: dict, trials: int, jobs: int, seed: int) -> Non
               f"|error| > 10 deg: {int((np.abs(np.abs(ok) - 90) > 10).sum())} of {len(ok)}; falls {int((~np.isfinite(h)).sum())})")
 
 
+def trimmed_robots(profile, fitted: dict, robots: int = 3, sigma: float = 0.75) -> None:
+    """One trimmed robot at a time (residual zero errors ~ N(0, sigma) drawn once, seeds 100, 101, ...), the
+    fitted values held, floor friction 0.4 ... 1.0: the heading change of a 90 deg turn (as block_heading)."""
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import twin_of
+
+    print(f"\n5. trimmed robots (zero errors sigma {sigma} deg drawn once each), fitted values held, friction "
+          f"0.4..1.0 in 7 steps: a 90 deg turn, mean (min..max) over the floors")
+    for name, kw, k in [("split", CANDIDATES["  + foot sub-moves 20 ms"], 3), ("standard", {}, 6)]:
+        p = variant(profile, **kw)
+        for robot in range(robots):
+            zero = np.random.default_rng(100 + robot).normal(0, sigma, 12)
+            cells = []
+            for prim in ("turn_left", "turn_right"):
+                hs = []
+                for mu in np.linspace(0.4, 1.0, 7):
+                    cmd = python_commands(p, [{"primitive": "forward", "count": 1}, {"primitive": prim, "count": k},
+                                              {"primitive": "forward", "count": 1}])
+                    tr = simulate(p, twin_of(p, {**fitted, "friction": float(mu)}), cmd, zero_deg=zero)
+                    calls = metrics.per_call(tr, cmd.calls)
+                    hs.append(sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg)
+                cells.append(f"{prim} x{k} {np.mean(hs):+6.1f} ({np.min(hs):+.1f}..{np.max(hs):+.1f})")
+            print(f"   {name:<8} robot {robot}: " + "   ".join(cells), flush=True)
+
+
 def candidates(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
     from gridwalk.robot.gaits import gait, nominal_motion
     from gridwalk.robot.kinematics import _ik
@@ -236,6 +264,7 @@ def main() -> int:
     candidates(profile, fitted, args.trials, args.jobs, args.seed)
     dt_check(profile)
     turn_blocks(profile, fitted, args.trials, args.jobs, args.seed)
+    trimmed_robots(profile, fitted)
     print(f"\n({time.perf_counter() - t0:.0f} s wall)")
     return 0
 
