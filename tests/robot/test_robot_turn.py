@@ -25,13 +25,18 @@ SPLIT = {"turn_angle_deg": 26.0, "turn_pre_rotate": 0.5, "turn_margin_mm": 12.0,
          "turn_lift_mm": 20.0}
 
 
-def _profile(tmp_path, **keys):
-    """The shipped profile with a gait set `quick` holding `keys`, loaded (checked) and selected."""
+def _write(tmp_path, **keys) -> Path:
+    """The shipped profile with a gait set `quick` holding `keys`, written to tmp_path."""
     doc = tomllib.loads(PACKAGED.read_text())
     doc["gait"]["sets"]["quick"] = keys
     path = tmp_path / "robot.toml"
     path.write_text(tomli_w.dumps(doc))
-    return load_profile(path).with_gait_set("quick")
+    return path
+
+
+def _profile(tmp_path, **keys):
+    """That profile loaded (checked), its `quick` set selected."""
+    return load_profile(_write(tmp_path, **keys)).with_gait_set("quick")
 
 
 def _max_leg(p, name="turn_left"):
@@ -134,3 +139,13 @@ def test_settle_and_body_time_shape_the_table(tmp_path):
     fast = gait(p, "turn_left")
     assert all(fast.ms[i] > 20 and fast.ms[i] % p.gait.tick_ms == 0 for i in body)
     assert servo_limit_violations(p) == []
+
+
+def test_robot_show_prints_the_turn_structure(tmp_path, capsys):
+    from gridwalk.cli import main
+
+    assert main(["robot", "show", str(_write(tmp_path, **SPLIT)), "--gait-set", "quick"]) == 0
+    out = capsys.readouterr().out
+    assert "turn: pre-rotate 0.5, margin 12 mm, lift 20 mm, body moves 200 ms, settle 0 ms" in out
+    assert main(["robot", "show"]) == 0
+    assert "turn: pre-rotate" not in capsys.readouterr().out  # standard: the paper's turn, no such line
