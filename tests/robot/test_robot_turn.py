@@ -46,7 +46,7 @@ def _max_leg(p, name="turn_left"):
 
 def test_unset_turn_keys_are_todays_turn(tmp_path):
     p = load_profile()
-    for name in p.gait_set_names:
+    for name in ("standard", "paper"):  # `fast` sets them (its split turn)
         gp = p.with_gait_set(name).gait
         assert all(getattr(gp, k) is None for k in TURN_KEYS)
     # Written out at their neutral values they build the very same move table.
