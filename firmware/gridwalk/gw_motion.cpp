@@ -76,6 +76,27 @@ void gw_neutral_deg(float deg[GW_NJ]) {
   for (uint8_t j = 0; j < GW_NJ; j++) deg[j] = clampf(gwr_neutral_deg(j) + gwr_trim_deg(j), gwr_min_deg(j), gwr_max_deg(j));
 }
 
+int16_t gw_tenths(float deg) { return (int16_t)(deg * 10.0f + (deg < 0.0f ? -0.5f : 0.5f)); }
+
+uint8_t gw_jog_limit(uint8_t j, int16_t *tenths, int16_t *trim_tenths) {
+  const float trim = gwr_trim_deg(j);
+  const float want = trim + (float)*tenths * 0.1f;
+  *trim_tenths = gw_tenths(want);
+  // refused, not clamped: a trim outside its range would be refused by the profile later
+  if (want < GW_TRIM_MIN_DEG - 1e-3f || want > GW_TRIM_MAX_DEG + 1e-3f) return GW_JOG_OUTSIDE;
+  const float rest = clampf(gwr_neutral_deg(j) + trim, gwr_min_deg(j), gwr_max_deg(j));
+  const int16_t lo = (int16_t)-(int16_t)((rest - gwr_min_deg(j)) * 10.0f + 1e-3f);  // whole tenths inside
+  const int16_t hi = (int16_t)((gwr_max_deg(j) - rest) * 10.0f + 1e-3f);
+  if (*tenths >= lo && *tenths <= hi) return GW_JOG_OK;
+  *tenths = *tenths < lo ? lo : hi;
+  return GW_JOG_CLAMPED;
+}
+
+void gw_jog_pose(const int16_t jog[GW_NJ], float deg[GW_NJ]) {
+  gw_neutral_deg(deg);
+  for (uint8_t j = 0; j < GW_NJ; j++) deg[j] += (float)jog[j] * 0.1f;
+}
+
 uint8_t gw_gait_len(uint8_t prim) { return gwr_gait_moves(prim); }
 
 uint16_t gw_gait_get_move(uint8_t prim, uint8_t m, GwFeet off) { return gwr_gait_move(prim, m, off); }

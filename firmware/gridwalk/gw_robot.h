@@ -24,6 +24,15 @@ static inline float gwr_neutral_deg(uint8_t j) { return GW_READ_F32(&gw_servo_ne
 static inline float gwr_trim_deg(uint8_t j) { return GW_READ_F32(&gw_servo_trim_deg[j]); }
 static inline float gwr_min_deg(uint8_t j) { return GW_READ_F32(&gw_servo_min_deg[j]); }
 static inline float gwr_max_deg(uint8_t j) { return GW_READ_F32(&gw_servo_max_deg[j]); }
+// The name of joint j ("LF.alpha"), a flash address on AVR (print it as a __FlashStringHelper *).
+#if defined(__AVR__)
+#define GWR_SERVO_NAME(j) ((const __FlashStringHelper *)gw_servo_names[j])
+#else
+#define GWR_SERVO_NAME(j) (gw_servo_names[j])
+#endif
+#ifndef GW_TRIM_MIN_DEG
+#error "gw_profile.h has no GW_TRIM_MIN_DEG: regenerate it (gridwalk firmware build, or gridwalk robot export)"
+#endif
 #ifndef GW_PCA9685_PRESCALE
 #error "gw_profile.h has no GW_PCA9685_PRESCALE: regenerate it (gridwalk firmware build, or gridwalk robot export)"
 #endif

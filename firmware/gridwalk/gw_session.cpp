@@ -36,10 +36,17 @@ bool auto_start;
 uint32_t boot_ms;
 uint16_t held[GW_NJ];  // the pose last written
 bool have_held;
+bool ramping;  // to_neutral() is moving the servos inside a command's handler: only stop and status now
 
 uint8_t man_prim, man_back;
 uint16_t man_left, man_n;
-char man_cmd;
+char man_cmd;  // the line command of the motion under way (state MOVING): f b l r, or j for a jog
+
+// The one-servo jog (`j SERVO DEG`, for trimming): offsets of the neutral pose in tenths of a degree, in RAM
+// only, so a reset drops them (the profile's trim_deg is their one home, written by `gridwalk robot trim`).
+int16_t jog[GW_NJ];
+bool jog_dirty;  // the offsets changed since the jog move under way began
+bool jog_back;   // the move under way returns to neutral (a stop cancelled the jog): a stop now holds
 
 GwlParser parser;
 uint32_t last_byte_ms;
@@ -170,7 +177,12 @@ uint8_t to_neutral() {
   for (uint8_t j = 0; j < GW_NJ; j++) from[j] = count_deg(held[j]);
   gw_plan_t0 = millis();
   mv->reset(from, 0);
-  return gw_gait_call(*io, *mv, GW_GAIT_STAND);
+  // The serial line is read while the servos move (from inside the command that asked for the walk): a
+  // command that would move them too waits its turn (busy), a stop stops this ramp.
+  ramping = true;
+  const uint8_t err = gw_gait_call(*io, *mv, GW_GAIT_STAND);
+  ramping = false;
+  return err;
 }
 
 void fault(uint8_t err) {
@@ -179,13 +191,27 @@ void fault(uint8_t err) {
   gw_board_fault(err);
 }
 
-bool can_walk() { return state != GWL_ST_RUNNING && state != GWL_ST_MOVING && state != GWL_ST_FAULT; }
+void busy_error() { Serial.println(F("error: busy (walking: stop first)")); }
+
+void jog_clear() {
+  memset(jog, 0, sizeof jog);
+  jog_back = false;
+}
+
+bool moving() { return state == GWL_ST_RUNNING || state == GWL_ST_MOVING || ramping; }
+
+bool can_walk() { return !moving() && state != GWL_ST_FAULT; }
 
 void start_walk(uint16_t from, uint16_t rid) {
   auto_start = false;
   const uint8_t err = to_neutral();
-  if (err == GW_RUN_STOPPED) return;
+  if (err == GW_RUN_STOPPED) {
+    stop_req = false;
+    Serial.println(F("stopped before the walk began"));
+    return;
+  }
   if (err) fault(err);
+  jog_clear();  // a walk starts from plain neutral
   done_calls = from;
   run_id = rid;
   begun = false;
@@ -244,7 +270,14 @@ void start_manual(char cmd, uint8_t prim, uint16_t n) {
   const uint8_t back = state;
   const uint8_t err = to_neutral();
   if (err && err != GW_RUN_STOPPED) fault(err);
-  if (err) return;
+  if (err) {
+    stop_req = false;
+    Serial.print(F("stopped "));
+    Serial.print(cmd);
+    Serial.println(F(" before it began"));
+    return;
+  }
+  jog_clear();
   man_cmd = cmd;
   man_prim = prim;
   man_left = man_n = n;
@@ -289,6 +322,170 @@ void move_one() {
   }
 }
 
+// --- the one-servo jog ---------------------------------------------------------------------------------
+bool jog_any() {
+  for (uint8_t j = 0; j < GW_NJ; j++)
+    if (jog[j]) return true;
+  return false;
+}
+
+void print_tenths(int16_t t) {
+  if (t < 0) {
+    Serial.print('-');
+    t = (int16_t)-t;
+  } else if (t > 0) {
+    Serial.print('+');
+  }
+  Serial.print(t / 10);
+  Serial.print('.');
+  Serial.print(t % 10);
+}
+
+// ": offsets o0 .. o11" (deg, joint order) and the end of the line: the host reads the jog back from it.
+void print_offsets() {
+  Serial.print(F(": offsets"));
+  for (uint8_t j = 0; j < GW_NJ; j++) {
+    Serial.print(' ');
+    print_tenths(jog[j]);
+  }
+  Serial.println();
+}
+
+// The jog moves in loop() (state MOVING, man_cmd 'j'), so commands are read while it moves.
+void jog_start() {
+  if (state != GWL_ST_MOVING) {
+    man_back = state;
+    man_cmd = 'j';
+    stop_req = false;
+    state = GWL_ST_MOVING;
+  }
+  jog_dirty = true;
+}
+
+// `stop` with the jog held: back to plain neutral.
+void jog_cancel() {
+  jog_clear();
+  jog_back = true;
+  jog_start();
+  Serial.println(F("ok stop: jog cancelled, back to neutral"));
+}
+
+// One move from the pose held to neutral + the offsets, as fast as the rate limiter allows (T = 0: whole
+// ticks, no servo faster than GW_SPEED_LIMIT_DEG_S). Offsets changed meanwhile take another move.
+void jog_one() {
+  jog_dirty = false;
+  float from[GW_NJ], to[GW_NJ];
+  for (uint8_t j = 0; j < GW_NJ; j++) from[j] = count_deg(held[j]);
+  gw_jog_pose(jog, to);
+  gw_plan_t0 = millis();
+  mv->reset(from, 0);
+  const uint8_t err = mv->move(*io, to, 0);
+  if (err == GW_RUN_STOPPED) {
+    stop_req = false;
+    if (jog_back || !jog_any()) {  // stopped on the way back: hold here (the next move starts from it)
+      jog_clear();
+      state = man_back;
+      Serial.println(F("stopped jog, holding"));
+      return;
+    }
+    jog_clear();
+    jog_back = true;
+    jog_dirty = true;
+    Serial.println(F("stopped jog: back to neutral"));
+    return;
+  }
+  if (err) return fault(err);
+  if (!jog_dirty) {
+    state = man_back;
+    jog_back = false;
+  }
+}
+
+// A servo by joint index (0..11) or profile name ("LF.alpha", any case); GW_NJ if none.
+uint8_t servo_of(const char *tok) {
+  if (tok[0] >= '0' && tok[0] <= '9') {
+    uint8_t v = 0, n = 0;
+    while (tok[n] >= '0' && tok[n] <= '9' && n < 2) v = (uint8_t)(v * 10 + (tok[n++] - '0'));
+    return (!tok[n] && v < GW_NJ) ? v : GW_NJ;
+  }
+  for (uint8_t j = 0; j < GW_NJ; j++)
+    if (!strcasecmp_P(tok, gw_servo_names[j])) return j;
+  return GW_NJ;
+}
+
+// "+3.5", "-12", "0.5", ".5": degrees with at most one decimal, to tenths.
+bool parse_tenths(const char *s, int16_t *out) {
+  bool neg = false;
+  if (*s == '+' || *s == '-') neg = *s++ == '-';
+  int16_t v = 0;
+  uint8_t digits = 0;
+  while (*s >= '0' && *s <= '9') {
+    if (++digits > 3) return false;
+    v = (int16_t)(v * 10 + (*s++ - '0'));
+  }
+  v = (int16_t)(v * 10);
+  if (*s == '.') {
+    s++;
+    if (*s >= '0' && *s <= '9') {
+      v = (int16_t)(v + (*s++ - '0'));
+      digits++;
+    }
+  }
+  if (*s || !digits) return false;
+  *out = neg ? (int16_t)-v : v;
+  return true;
+}
+
+void jog_usage() {
+  Serial.println(F("error: j wants SERVO DEG (0..11 or LF.alpha..RR.gamma, -2.5)"));
+}
+
+// `j`: the offsets. `j SERVO DEG`: servo SERVO at neutral + DEG (an absolute offset, so a repeat is harmless).
+bool jog_cmd(const char *ln) {
+  if (!ln[1]) {
+    Serial.print(F("jog"));
+    print_offsets();
+    return true;
+  }
+  const char *a = ln + 2;
+  const char *sp = strchr(a, ' ');
+  char tok[12];
+  int16_t t;
+  if (!sp || sp == a || (size_t)(sp - a) >= sizeof tok || !parse_tenths(sp + 1, &t)) return jog_usage(), true;
+  memcpy(tok, a, (size_t)(sp - a));
+  tok[sp - a] = 0;
+  const uint8_t j = servo_of(tok);
+  if (j >= GW_NJ) return jog_usage(), true;
+  if (state == GWL_ST_FAULT) return Serial.println(F("error: jog: the servo bus failed")), true;
+  if (state == GWL_ST_RUNNING || ramping || (state == GWL_ST_MOVING && man_cmd != 'j')) return busy_error(), true;
+  int16_t trim;
+  const uint8_t r = gw_jog_limit(j, &t, &trim);
+  if (r == GW_JOG_OUTSIDE) {
+    Serial.print(F("error: jog "));
+    Serial.print(GWR_SERVO_NAME(j));
+    Serial.print(' ');
+    print_tenths(t);
+    Serial.print(F(": trim "));
+    print_tenths(trim);
+    Serial.print(F(" outside "));
+    print_tenths(gw_tenths(GW_TRIM_MIN_DEG));
+    Serial.print(F(".."));
+    print_tenths(gw_tenths(GW_TRIM_MAX_DEG));
+    Serial.println();
+    return true;
+  }
+  jog[j] = t;
+  jog_back = false;
+  jog_start();
+  Serial.print(F("jog "));
+  Serial.print(GWR_SERVO_NAME(j));
+  Serial.print(' ');
+  print_tenths(jog[j]);
+  if (r == GW_JOG_CLAMPED) Serial.print(F(" (servo limit)"));
+  print_offsets();
+  return true;
+}
+
 bool resumable() { return state == GWL_ST_PAUSED || state == GWL_ST_STOPPED || state == GWL_ST_UNFINISHED; }
 
 void handle_frame() {
@@ -320,7 +517,7 @@ void handle_frame() {
   }
   reply_seq = seq;
   reply_type = type;
-  const bool moving = state == GWL_ST_RUNNING || state == GWL_ST_MOVING;
+  const bool moving = ::moving();
   switch (type) {
     case GWL_T_STATUS:
       ack_status(seq, type);
@@ -381,6 +578,7 @@ void handle_frame() {
       return ack_status(seq, type);
     case GWL_T_STOP:
       if (moving) stop_req = true;
+      else if (jog_any()) jog_cancel();
       return ack_status(seq, type);
     default:
       return nack(seq, type, GWL_NACK_UNKNOWN_TYPE, type);
@@ -397,18 +595,18 @@ bool motion_cmd(char c, uint8_t *prim) {
   return false;
 }
 
-void busy_error() { Serial.println(F("error: busy (walking: stop first)")); }
-
 }  // namespace
 
 bool gw_session_line(const char *ln) {
   auto_start = false;
   if (!strcmp(ln, "help")) {
-    Serial.println(F("help: status start stop s pause resume f|b|l|r N (calls: forward back left right)"));
+    Serial.println(F("help: status start stop s pause resume f|b|l|r N (calls: forward back left right) "
+                     "j [SERVO DEG] (jog a servo)"));
   } else if (!strcmp(ln, "status")) {
     print_status();
   } else if (!strcmp(ln, "stop") || !strcmp(ln, "s")) {
-    if (state == GWL_ST_RUNNING || state == GWL_ST_MOVING) stop_req = true;
+    if (moving()) stop_req = true;
+    else if (jog_any()) jog_cancel();
     else Serial.println(F("ok stop (not moving)"));
   } else if (!strcmp(ln, "pause")) {
     if (state == GWL_ST_RUNNING) pause_req = true;
@@ -420,6 +618,8 @@ bool gw_session_line(const char *ln) {
     if (!can_walk()) return busy_error(), true;
     if (!resumable()) return Serial.println(F("error: nothing to resume")), true;
     start_walk(done_calls, run_id);
+  } else if (ln[0] == 'j' && (!ln[1] || ln[1] == ' ')) {
+    return jog_cmd(ln);
   } else {
     uint8_t prim;
     if (!motion_cmd(ln[0], &prim) || ln[1] != ' ') return false;
@@ -463,16 +663,17 @@ void gw_session_service() {
     }
     // the line reader (bounded; a line with any byte that is not printable ASCII is ignored)
     if (c == '\n' || c == '\r') {
-      if (line_len && !line_bad) {
-        line[line_len] = 0;
-        if (!gw_session_line(line)) {
-          Serial.print(F("error: unknown command '"));
-          Serial.print(line);
-          Serial.println(F("' (help lists the commands)"));
-        }
-      }
-      line_len = 0;
+      const bool whole = line_len && !line_bad;
+      char cmd[sizeof line];
+      memcpy(cmd, line, line_len);
+      cmd[line_len] = 0;
+      line_len = 0;  // before the command runs: a command that moves the servos reads the next line meanwhile
       line_bad = false;
+      if (whole && !gw_session_line(cmd)) {
+        Serial.print(F("error: unknown command '"));
+        Serial.print(cmd);
+        Serial.println(F("' (help lists the commands)"));
+      }
     } else if (c >= 0x20 && c < 0x7F && line_len < sizeof(line) - 1) {
       line[line_len++] = (char)c;
     } else {
@@ -518,6 +719,7 @@ void gw_session_loop() {
   if (auto_start && gw_reached(millis(), boot_ms, (uint32_t)GW_START_DELAY_MS)) start_walk(0, 0);
 #endif
   if (state == GWL_ST_RUNNING) walk_one();
+  else if (state == GWL_ST_MOVING && man_cmd == 'j') jog_one();
   else if (state == GWL_ST_MOVING) move_one();
   else idle();
 }

@@ -55,7 +55,7 @@
 #if !defined(GW_SIM_MCU) || !defined(F_CPU_HZ)
 #error "build gw_sim with the firmware Makefile (make harness): it passes the MCU and clock of toolchain.mk"
 #endif
-#define MAX_SENDS 8
+#define MAX_SENDS 32
 #define MAX_RESETS 16
 #define MAX_PINS 16
 #define MAX_PIN_CHANGES 256

@@ -22,7 +22,7 @@ from gridwalk.export.tables_hash import tables_hash
 from gridwalk.robot.gaits import FEET_STEPS_PER_MM, GAIT_NAMES, all_gaits
 from gridwalk.robot.kinematics import REASONS, servo_deg_to_counts, solve
 from gridwalk.robot.poses import gait_poses
-from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, N_JOINTS, RobotProfile
+from gridwalk.robot.profile import LEG_IS_FRONT, LEG_IS_LEFT, N_JOINTS, SERVO_NAMES, RobotProfile
 
 HEADER_NAME = "gw_profile.h"
 
@@ -50,6 +50,8 @@ Servo degrees of joint j: deg = gw_servo_neutral_deg[j] + gw_servo_sign[j] * (th
   + gw_servo_trim_deg[j], theta0 = (GW_ALPHA0_DEG, GW_BETA0_DEG, 0); joint j drives PCA9685 output
   gw_servo_channel[j]; counts = floor(GW_PWM_COUNT_0DEG + (GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG) * deg / 180
   + 0.5) (Python computes in double: allow 1 count and 0.01 deg when comparing float results).
+  gw_servo_names[j] names joint j ("LF.alpha": leg LF LR RF RR, joint alpha beta gamma) in messages; the line
+  mode's jog keeps gw_servo_trim_deg[j] + jog within GW_TRIM_MIN_DEG..GW_TRIM_MAX_DEG.
 Servo speed: no servo may turn faster than GW_SPEED_LIMIT_DEG_S over a move (the tables keep to it; the
   firmware's mover lengthens any move that would not, to whole ticks).
 Gaits (gait set GW_GAIT_SET): gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
@@ -100,6 +102,14 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"static const int8_t gw_servo_sign[GW_N_JOINTS] GW_PROGMEM = {_arr(s.sign, str)};")
     for key in ("neutral_deg", "trim_deg", "min_deg", "max_deg"):
         out.append(f"static const float gw_servo_{key}[GW_N_JOINTS] GW_PROGMEM = {_arr(getattr(s, key), _f)};")
+    # The line mode's one-servo jog (`j SERVO DEG`) keeps trim + jog inside the trims' range; without a stated
+    # range only the servo limits bound it.
+    lo, hi = profile.trim_range_deg or (-180.0, 180.0)
+    out.append(f"#define GW_TRIM_MIN_DEG {_f(lo)} /* [servos] trim_deg range */")
+    out.append(f"#define GW_TRIM_MAX_DEG {_f(hi)}")
+    width = max(len(n) for n in SERVO_NAMES) + 1
+    out.append(f"static const char gw_servo_names[GW_N_JOINTS][{width}] GW_PROGMEM = "
+               f"{_arr(SERVO_NAMES, lambda n: c_escape(n, 'string'))};")
     out.append("")
     out.append("/* PCA9685 (counts of 4096 per period). */")
     out.append(f"#define GW_PCA9685_ADDR 0x{pwm.i2c_address:02X}")

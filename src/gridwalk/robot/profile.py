@@ -42,6 +42,9 @@ N_LEGS = 4
 N_JOINTS = 12
 LEG_NAMES = ("left-front", "left-rear", "right-front", "right-rear")
 JOINT_NAMES = ("alpha", "beta", "gamma")
+LEG_SHORT = ("LF", "LR", "RF", "RR")
+# A servo's name in messages, the firmware's line mode and `gridwalk robot trim`: "LF.alpha" is joint 0.
+SERVO_NAMES = tuple(f"{leg}.{joint}" for leg in LEG_SHORT for joint in JOINT_NAMES)
 # Leg layout: front legs 0 and 2, left legs 0 and 1 (docs/interfaces.md).
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
@@ -248,6 +251,12 @@ class RobotProfile:
     def about(self, key: str) -> Provenance | None:
         """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
         return dict(self.provenance).get(key)
+
+    @property
+    def trim_range_deg(self) -> tuple[float, float] | None:
+        """The plausible range of every trim (`[servos] trim_deg`'s range), None if the profile states none."""
+        about = self.about("servos.trim_deg")
+        return about.range if about and about.range else None
 
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
