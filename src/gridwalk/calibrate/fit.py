@@ -23,7 +23,7 @@ from gridwalk.motion import PerCall, end_point_error, plan_motion, whole_calls
 
 # The paper's learned route on its 4x4 map (robot.md): from the top-left cell, facing Down.
 PAPER_ROUTE = (1, 1, 2, 1, 2, 2)  # Down Down Right Down Right Right
-MARK = "# gridwalk calibrated profile:"  # first line of every profile `calibrate fit` writes
+MARK = "# gridwalk calibrated profile:"  # first line of every profile `calibrate fit|twin` and `robot trim` write
 
 
 @dataclass(frozen=True)
@@ -295,7 +295,7 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
     return stamp + new
 
 
-def check_out(profile_in: Path, out: Path) -> None:
+def check_out(profile_in: Path, out: Path, tool: str = "calibrate fit") -> None:
     """Never over the input, never over a file gridwalk did not write; refuses before any work is done."""
     if out.exists() or out.is_symlink():
         if out.is_dir():
@@ -305,7 +305,7 @@ def check_out(profile_in: Path, out: Path) -> None:
         except OSError:
             same = False
         if same:
-            raise UserError(f"--out {out}: is the input profile; calibrate fit writes a calibrated copy, never "
+            raise UserError(f"--out {out}: is the input profile; {tool} writes a calibrated copy, never "
                             "over its input")
         if out.is_symlink():
             raise UserError(f"--out {out}: is a symbolic link; give a new file name")
@@ -316,7 +316,7 @@ def check_out(profile_in: Path, out: Path) -> None:
         except UserError:
             first = ""
         if not first.startswith(MARK):
-            raise UserError(f"--out {out}: exists and was not written by gridwalk calibrate fit; give a new name")
+            raise UserError(f"--out {out}: exists and was not written by gridwalk; give a new name")
     parent = out.resolve().parent
     probe = parent
     while not probe.exists():

@@ -14,7 +14,7 @@ from gridwalk.errors import UserError
 
 def register(subparsers) -> argparse.ArgumentParser:
     robot = subparsers.add_parser("robot", help="the robot profile: summary, gait poses, firmware tables")
-    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export,status,do}")
+    sub = robot.add_subparsers(dest="robot_command", metavar="{show,poses,export,status,do,trim}")
     robot.set_defaults(func=_usage)
 
     show = sub.add_parser("show", help="a readable summary of a robot profile")
@@ -40,6 +40,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     from gridwalk.link import cli as link_cli  # the robot on a serial port: status, line-mode commands
 
     link_cli.register_robot(sub)
+    from gridwalk.link import trim as trim_cli  # jog one servo at a time, write the trims to a new profile
+
+    trim_cli.register(sub)
     return robot
 
 
