@@ -216,7 +216,7 @@ static bool read_back(float held[GW_NJ]) {
     const uint16_t on = (uint16_t)(r[0] | ((r[1] & 0x0F) << 8));
     const uint16_t offc = (uint16_t)(r[2] | ((r[3] & 0x0F) << 8));
     const uint16_t counts = (uint16_t)((offc - on) & 0x0FFF);
-    const float deg = (float)((int16_t)counts - GW_PWM_COUNT_0DEG) * 180.0f / (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG);
+    const float deg = gw_counts_to_deg(counts);
     if (!(deg >= gwr_min_deg(j) - 1.0f && deg <= gwr_max_deg(j) + 1.0f)) return false;
     held[j] = deg;
   }

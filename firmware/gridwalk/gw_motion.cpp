@@ -67,6 +67,10 @@ uint16_t gw_deg_to_counts(float deg) {
   return (uint16_t)r;
 }
 
+float gw_counts_to_deg(uint16_t c) {
+  return (float)((int16_t)c - GW_PWM_COUNT_0DEG) * 180.0f / (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG);
+}
+
 void gw_pose_counts(const float deg[GW_NJ], uint16_t counts[GW_NJ]) {
   for (uint8_t j = 0; j < GW_NJ; j++) counts[j] = gw_deg_to_counts(deg[j]);
 }
@@ -76,19 +80,15 @@ void gw_neutral_deg(float deg[GW_NJ]) {
   for (uint8_t j = 0; j < GW_NJ; j++) deg[j] = clampf(gwr_neutral_deg(j) + gwr_trim_deg(j), gwr_min_deg(j), gwr_max_deg(j));
 }
 
-int16_t gw_tenths(float deg) { return (int16_t)(deg * 10.0f + (deg < 0.0f ? -0.5f : 0.5f)); }
-
-uint8_t gw_jog_limit(uint8_t j, int16_t *tenths, int16_t *trim_tenths) {
-  const float trim = gwr_trim_deg(j);
-  const float want = trim + (float)*tenths * 0.1f;
-  *trim_tenths = gw_tenths(want);
+uint8_t gw_jog_limit(uint8_t j, int16_t *tenths, int16_t allowed[2]) {
+  const int16_t t = *tenths;
+  allowed[0] = gwr_jog_allowed(j, 0);
+  allowed[1] = gwr_jog_allowed(j, 1);
   // refused, not clamped: a trim outside its range would be refused by the profile later
-  if (want < GW_TRIM_MIN_DEG - 1e-3f || want > GW_TRIM_MAX_DEG + 1e-3f) return GW_JOG_OUTSIDE;
-  const float rest = clampf(gwr_neutral_deg(j) + trim, gwr_min_deg(j), gwr_max_deg(j));
-  const int16_t lo = (int16_t)-(int16_t)((rest - gwr_min_deg(j)) * 10.0f + 1e-3f);  // whole tenths inside
-  const int16_t hi = (int16_t)((gwr_max_deg(j) - rest) * 10.0f + 1e-3f);
-  if (*tenths >= lo && *tenths <= hi) return GW_JOG_OK;
-  *tenths = *tenths < lo ? lo : hi;
+  if (t < allowed[0] || t > allowed[1]) return GW_JOG_OUTSIDE;
+  const int16_t lo = gwr_jog_limit(j, 0), hi = gwr_jog_limit(j, 1);
+  if (t >= lo && t <= hi) return GW_JOG_OK;
+  *tenths = t < lo ? lo : hi;
   return GW_JOG_CLAMPED;
 }
 

@@ -25,18 +25,19 @@ void gw_ik_deg(const GwFeet off, float deg[GW_NJ]);
 // Servo degrees -> PCA9685 counts: floor(c0 + (c180 - c0) * deg / 180 + 0.5).
 uint16_t gw_deg_to_counts(float deg);
 void gw_pose_counts(const float deg[GW_NJ], uint16_t counts[GW_NJ]);
+// PCA9685 counts -> servo degrees (a pose read back or held), the inverse of gw_deg_to_counts up to rounding.
+float gw_counts_to_deg(uint16_t counts);
 // The neutral (stand) pose in servo degrees.
 void gw_neutral_deg(float deg[GW_NJ]);
 
 // The line mode's one-servo jog (trimming): joint j at its neutral degrees + trim + a jog in tenths of a degree.
 enum { GW_JOG_OK = 0, GW_JOG_CLAMPED = 1, GW_JOG_OUTSIDE = 2 };
-// GW_JOG_OUTSIDE if trim + jog leaves the profile's trim range GW_TRIM_MIN_DEG..GW_TRIM_MAX_DEG (*tenths
-// unchanged); else *tenths is clamped to whole tenths inside the servo limits (GW_JOG_CLAMPED if it had to be).
-// *trim_tenths is trim + the jog asked for, in tenths (for messages).
-uint8_t gw_jog_limit(uint8_t j, int16_t *tenths, int16_t *trim_tenths);
+// GW_JOG_OUTSIDE if trim + jog leaves the profile's trim range (gw_jog_allowed, copied to `allowed`: low, high;
+// *tenths unchanged); else *tenths is clamped to the servo limits (gw_jog_limits; GW_JOG_CLAMPED if it had to
+// be). The bounds are computed in Python (RobotProfile.jog_bounds_tenths), so the host's check and this agree.
+uint8_t gw_jog_limit(uint8_t j, int16_t *tenths, int16_t allowed[2]);
 // The neutral pose with the jog offsets (tenths of a degree, joint order; each within gw_jog_limit).
 void gw_jog_pose(const int16_t jog[GW_NJ], float deg[GW_NJ]);
-int16_t gw_tenths(float deg);  // deg to the nearest tenth
 
 // Gait tables of the profile, by primitive code.
 uint8_t gw_gait_len(uint8_t prim);

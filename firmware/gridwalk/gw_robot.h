@@ -30,9 +30,9 @@ static inline float gwr_max_deg(uint8_t j) { return GW_READ_F32(&gw_servo_max_de
 #else
 #define GWR_SERVO_NAME(j) (gw_servo_names[j])
 #endif
-#ifndef GW_TRIM_MIN_DEG
-#error "gw_profile.h has no GW_TRIM_MIN_DEG: regenerate it (gridwalk firmware build, or gridwalk robot export)"
-#endif
+// The jog bounds of joint j, tenths of a degree: k = 0 low, 1 high.
+static inline int16_t gwr_jog_allowed(uint8_t j, uint8_t k) { return (int16_t)GW_READ_U16((const uint16_t *)&gw_jog_allowed[j][k]); }
+static inline int16_t gwr_jog_limit(uint8_t j, uint8_t k) { return (int16_t)GW_READ_U16((const uint16_t *)&gw_jog_limits[j][k]); }
 #ifndef GW_PCA9685_PRESCALE
 #error "gw_profile.h has no GW_PCA9685_PRESCALE: regenerate it (gridwalk firmware build, or gridwalk robot export)"
 #endif

@@ -164,7 +164,14 @@ void print_status() {
   print_where(F(","));
 }
 
-float count_deg(uint16_t c) { return (float)((int16_t)c - GW_PWM_COUNT_0DEG) * 180.0f / (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG); }
+
+// The mover at the pose last written, at plan time 0 (the plan clock restarted).
+void from_held() {
+  float from[GW_NJ];
+  for (uint8_t j = 0; j < GW_NJ; j++) from[j] = gw_counts_to_deg(held[j]);
+  gw_plan_t0 = millis();
+  mv->reset(from, 0);
+}
 
 // Walk back to neutral from a pose held after `stop` (a stand call from the pose last written).
 uint8_t to_neutral() {
@@ -173,10 +180,7 @@ uint8_t to_neutral() {
   uint16_t nc[GW_NJ];
   gw_pose_counts(neutral, nc);
   if (!have_held || memcmp(nc, held, sizeof held) == 0) return 0;
-  float from[GW_NJ];
-  for (uint8_t j = 0; j < GW_NJ; j++) from[j] = count_deg(held[j]);
-  gw_plan_t0 = millis();
-  mv->reset(from, 0);
+  from_held();
   // The serial line is read while the servos move (from inside the command that asked for the walk): a
   // command that would move them too waits its turn (busy), a stop stops this ramp.
   ramping = true;
@@ -198,6 +202,12 @@ void jog_clear() {
   jog_back = false;
 }
 
+// A stop while the servos ramped to neutral before a walk or motion: it does not begin.
+void stopped_early() {
+  stop_req = false;
+  Serial.println(F("stopped before it began"));
+}
+
 bool moving() { return state == GWL_ST_RUNNING || state == GWL_ST_MOVING || ramping; }
 
 bool can_walk() { return !moving() && state != GWL_ST_FAULT; }
@@ -205,11 +215,7 @@ bool can_walk() { return !moving() && state != GWL_ST_FAULT; }
 void start_walk(uint16_t from, uint16_t rid) {
   auto_start = false;
   const uint8_t err = to_neutral();
-  if (err == GW_RUN_STOPPED) {
-    stop_req = false;
-    Serial.println(F("stopped before the walk began"));
-    return;
-  }
+  if (err == GW_RUN_STOPPED) return stopped_early();
   if (err) fault(err);
   jog_clear();  // a walk starts from plain neutral
   done_calls = from;
@@ -270,13 +276,7 @@ void start_manual(char cmd, uint8_t prim, uint16_t n) {
   const uint8_t back = state;
   const uint8_t err = to_neutral();
   if (err && err != GW_RUN_STOPPED) fault(err);
-  if (err) {
-    stop_req = false;
-    Serial.print(F("stopped "));
-    Serial.print(cmd);
-    Serial.println(F(" before it began"));
-    return;
-  }
+  if (err) return stopped_early();
   jog_clear();
   man_cmd = cmd;
   man_prim = prim;
@@ -330,15 +330,11 @@ bool jog_any() {
 }
 
 void print_tenths(int16_t t) {
-  if (t < 0) {
-    Serial.print('-');
-    t = (int16_t)-t;
-  } else if (t > 0) {
-    Serial.print('+');
-  }
-  Serial.print(t / 10);
+  if (t) Serial.print(t < 0 ? '-' : '+');
+  const uint16_t u = (uint16_t)(t < 0 ? -t : t);
+  Serial.print(u / 10U);
   Serial.print('.');
-  Serial.print(t % 10);
+  Serial.print(u % 10U);
 }
 
 // ": offsets o0 .. o11" (deg, joint order) and the end of the line: the host reads the jog back from it.
@@ -362,36 +358,38 @@ void jog_start() {
   jog_dirty = true;
 }
 
+const char back_to_neutral_P[] PROGMEM = ": back to neutral";
+#define back_to_neutral ((const __FlashStringHelper *)back_to_neutral_P)
+
 // `stop` with the jog held: back to plain neutral.
 void jog_cancel() {
   jog_clear();
   jog_back = true;
   jog_start();
-  Serial.println(F("ok stop: jog cancelled, back to neutral"));
+  Serial.print(F("ok stop"));
+  Serial.println(back_to_neutral);
 }
 
 // One move from the pose held to neutral + the offsets, as fast as the rate limiter allows (T = 0: whole
 // ticks, no servo faster than GW_SPEED_LIMIT_DEG_S). Offsets changed meanwhile take another move.
 void jog_one() {
   jog_dirty = false;
-  float from[GW_NJ], to[GW_NJ];
-  for (uint8_t j = 0; j < GW_NJ; j++) from[j] = count_deg(held[j]);
+  float to[GW_NJ];
   gw_jog_pose(jog, to);
-  gw_plan_t0 = millis();
-  mv->reset(from, 0);
+  from_held();
   const uint8_t err = mv->move(*io, to, 0);
   if (err == GW_RUN_STOPPED) {
     stop_req = false;
-    if (jog_back || !jog_any()) {  // stopped on the way back: hold here (the next move starts from it)
-      jog_clear();
-      state = man_back;
-      Serial.println(F("stopped jog, holding"));
-      return;
-    }
+    const bool hold = jog_back || !jog_any();  // stopped on the way back: hold here (a move starts from it)
     jog_clear();
-    jog_back = true;
-    jog_dirty = true;
-    Serial.println(F("stopped jog: back to neutral"));
+    Serial.print(F("stopped jog"));
+    if (hold) {
+      state = man_back;
+      Serial.println(F(", holding"));
+    } else {
+      jog_back = jog_dirty = true;
+      Serial.println(back_to_neutral);
+    }
     return;
   }
   if (err) return fault(err);
@@ -403,75 +401,65 @@ void jog_one() {
 
 // A servo by joint index (0..11) or profile name ("LF.alpha", any case); GW_NJ if none.
 uint8_t servo_of(const char *tok) {
-  if (tok[0] >= '0' && tok[0] <= '9') {
-    uint8_t v = 0, n = 0;
-    while (tok[n] >= '0' && tok[n] <= '9' && n < 2) v = (uint8_t)(v * 10 + (tok[n++] - '0'));
-    return (!tok[n] && v < GW_NJ) ? v : GW_NJ;
-  }
+  // "0".."9", "10", "11": its two characters (the second 0 for one digit) against j's
+  const uint8_t a = (uint8_t)(tok[0] - '0'), b = tok[1] ? (uint8_t)(tok[1] - '0' + 1) : 0;
   for (uint8_t j = 0; j < GW_NJ; j++)
-    if (!strcasecmp_P(tok, gw_servo_names[j])) return j;
+    if (!strcasecmp_P(tok, gw_servo_names[j]) || (j < 10 ? a == j && !b : a == 1 && b == j - 9 && !tok[2])) return j;
   return GW_NJ;
 }
 
-// "+3.5", "-12", "0.5", ".5": degrees with at most one decimal, to tenths.
+// "+3.5", "-12", "0.5", ".5": degrees with at most one decimal, to tenths (at most 999.9).
 bool parse_tenths(const char *s, int16_t *out) {
-  bool neg = false;
-  if (*s == '+' || *s == '-') neg = *s++ == '-';
+  const bool neg = *s == '-';
+  if (*s == '+' || *s == '-') s++;
   int16_t v = 0;
-  uint8_t digits = 0;
-  while (*s >= '0' && *s <= '9') {
-    if (++digits > 3) return false;
-    v = (int16_t)(v * 10 + (*s++ - '0'));
-  }
-  v = (int16_t)(v * 10);
-  if (*s == '.') {
-    s++;
-    if (*s >= '0' && *s <= '9') {
-      v = (int16_t)(v + (*s++ - '0'));
+  uint8_t digits = 0, frac = 0;
+  for (; *s; s++) {
+    if (*s == '.' && !frac) {
+      frac = 1;
+    } else if (*s >= '0' && *s <= '9' && digits < 4 && frac < 2) {
+      v = (int16_t)(v * 10 + (*s - '0'));
       digits++;
+      if (frac) frac++;
+    } else {
+      return false;
     }
   }
-  if (*s || !digits) return false;
+  if (!digits) return false;
+  if (frac < 2) v = (int16_t)(v * 10);  // no decimal given
   *out = neg ? (int16_t)-v : v;
   return true;
 }
 
 void jog_usage() {
-  Serial.println(F("error: j wants SERVO DEG (0..11 or LF.alpha..RR.gamma, -2.5)"));
+  Serial.println(F("error: j wants SERVO DEG (0..11 or LF.alpha.., -2.5)"));
 }
 
 // `j`: the offsets. `j SERVO DEG`: servo SERVO at neutral + DEG (an absolute offset, so a repeat is harmless).
-bool jog_cmd(const char *ln) {
+bool jog_cmd(char *ln) {
   if (!ln[1]) {
     Serial.print(F("jog"));
     print_offsets();
     return true;
   }
-  const char *a = ln + 2;
-  const char *sp = strchr(a, ' ');
-  char tok[12];
+  char *a = ln + 2;
+  char *sp = strchr(a, ' ');
   int16_t t;
-  if (!sp || sp == a || (size_t)(sp - a) >= sizeof tok || !parse_tenths(sp + 1, &t)) return jog_usage(), true;
-  memcpy(tok, a, (size_t)(sp - a));
-  tok[sp - a] = 0;
-  const uint8_t j = servo_of(tok);
+  if (!sp || !parse_tenths(sp + 1, &t)) return jog_usage(), true;
+  *sp = 0;  // a is the servo now
+  const uint8_t j = servo_of(a);
   if (j >= GW_NJ) return jog_usage(), true;
-  if (state == GWL_ST_FAULT) return Serial.println(F("error: jog: the servo bus failed")), true;
   if (state == GWL_ST_RUNNING || ramping || (state == GWL_ST_MOVING && man_cmd != 'j')) return busy_error(), true;
-  int16_t trim;
-  const uint8_t r = gw_jog_limit(j, &t, &trim);
-  if (r == GW_JOG_OUTSIDE) {
+  int16_t allowed[2];
+  const uint8_t r = gw_jog_limit(j, &t, allowed);
+  if (r == GW_JOG_OUTSIDE) {  // "error: jog LF.alpha: -20.0..+20.0 (trim range)"
     Serial.print(F("error: jog "));
     Serial.print(GWR_SERVO_NAME(j));
-    Serial.print(' ');
-    print_tenths(t);
-    Serial.print(F(": trim "));
-    print_tenths(trim);
-    Serial.print(F(" outside "));
-    print_tenths(gw_tenths(GW_TRIM_MIN_DEG));
+    Serial.print(F(": "));
+    print_tenths(allowed[0]);
     Serial.print(F(".."));
-    print_tenths(gw_tenths(GW_TRIM_MAX_DEG));
-    Serial.println();
+    print_tenths(allowed[1]);
+    Serial.println(F(" (trim range)"));
     return true;
   }
   jog[j] = t;
@@ -597,11 +585,11 @@ bool motion_cmd(char c, uint8_t *prim) {
 
 }  // namespace
 
-bool gw_session_line(const char *ln) {
+bool gw_session_line(char *ln) {
   auto_start = false;
   if (!strcmp(ln, "help")) {
     Serial.println(F("help: status start stop s pause resume f|b|l|r N (calls: forward back left right) "
-                     "j [SERVO DEG] (jog a servo)"));
+                     "j [SERVO DEG]"));
   } else if (!strcmp(ln, "status")) {
     print_status();
   } else if (!strcmp(ln, "stop") || !strcmp(ln, "s")) {

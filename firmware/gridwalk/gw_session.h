@@ -27,7 +27,8 @@ void gw_session_loop();
 void gw_session_service();
 // True when `stop` was asked: the board's pose write returns GW_RUN_STOPPED then.
 bool gw_session_stop_asked();
-// One line of the line mode (without its end of line). Returns false if it is not a command of the link.
-bool gw_session_line(const char *line);
+// One line of the line mode (without its end of line; the command may split it in place). Returns false if it
+// is not a command of the link.
+bool gw_session_line(char *line);
 
 #endif

@@ -9,6 +9,8 @@
 //                                per pose (t = plan ms), "# step i/n <primitive> x<count>" per step; a stop asked
 //                                for at plan time STOP_AT ms ends it with "# stopped"
 //   gw_host ramp D0..D11 T       the rate-limited move from servo degrees D to neutral asked to take T ms
+//   gw_host jog J TENTHS         the line mode's jog of joint J by TENTHS/10 deg: "jog <ok|clamped|outside>
+//                                <tenths taken> <name> allowed LO HI counts c0..c11" (the jogged neutral pose)
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -119,6 +121,22 @@ int main(int argc, char **argv) {
     mv.reset(from, 0);
     const uint8_t err = mv.move(io, neutral, (uint16_t)atoi(argv[14]));
     return err ? 1 : 0;
+  }
+  if (!strcmp(argv[1], "jog") && argc >= 4) {
+    const int j = atoi(argv[2]);
+    if (j < 0 || j >= GW_NJ) return 2;
+    int16_t jog[GW_NJ] = {0}, t = (int16_t)atoi(argv[3]), allowed[2];
+    const uint8_t r = gw_jog_limit((uint8_t)j, &t, allowed);
+    if (r != GW_JOG_OUTSIDE) jog[j] = t;
+    float deg[GW_NJ];
+    uint16_t c[GW_NJ];
+    gw_jog_pose(jog, deg);
+    gw_pose_counts(deg, c);
+    printf("jog %s %d %s allowed %d %d counts", r == GW_JOG_OK ? "ok" : (r == GW_JOG_CLAMPED ? "clamped" : "outside"),
+           t, GWR_SERVO_NAME(j), allowed[0], allowed[1]);
+    for (int k = 0; k < GW_NJ; k++) printf(" %u", c[k]);
+    printf("\n");
+    return 0;
   }
   fprintf(stderr, "gw_host: unknown command %s\n", argv[1]);
   return 2;

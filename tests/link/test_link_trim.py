@@ -93,7 +93,7 @@ def test_jog_moves_one_servo_within_the_speed_limit_and_stop_returns_to_neutral(
     # LF.alpha +3.5 deg = 8.75 counts -> 9; then `stop` walks back to plain neutral
     want[0] = NEUTRAL[0] + 9
     assert (_at(t, c, 3499) == want).all()
-    assert "ok stop: jog cancelled, back to neutral" in _lines(s, "ok stop")
+    assert "ok stop: back to neutral" in _lines(s, "ok stop")
     assert (_at(t, c, 3999) == NEUTRAL).all()
     # a jog changed while it moves ends at the last offset; `j 11 0` takes it back
     assert (_at(t, c, 4499)[11] == servo_deg_to_counts(PROFILE, 90.0 + 2.0))
@@ -110,8 +110,8 @@ def test_jog_refusals_walking_range_names_and_a_reset_drops_the_jog(neutral, tmp
                                          "3000:j 1 2", "3100:s", "3600:j 2 -7.5"],
              6000, extra=["--reset-at", "4000", "--send", "5000:j"])
     said = [txt for _, txt in s["said"] if txt.startswith(("jog", "error", "ok", "stopped", "ready", "reset"))]
-    usage = "error: j wants SERVO DEG (0..11 or LF.alpha..RR.gamma, -2.5)"
-    assert said[:2] == ["ready", "error: jog RR.gamma +20.5: trim +20.5 outside -20.0..+20.0"]
+    usage = "error: j wants SERVO DEG (0..11 or LF.alpha.., -2.5)"
+    assert said[:2] == ["ready", "error: jog RR.gamma: -20.0..+20.0 (trim range)"]
     assert said[2].startswith("jog RR.gamma -20.0: offsets")  # names in any case, the range's end included
     assert said[3:7] == [usage, usage, usage, usage]
     assert said[7] == "ok f 1"
@@ -156,7 +156,7 @@ def test_robot_trim_writes_the_profile_and_its_firmware_stands_trimmed(neutral, 
     finally:
         vr.stop()
     log = (tmp_path / "vr" / "serial.log").read_bytes().decode("ascii", "replace")
-    assert log.count("ok stop: jog cancelled, back to neutral") + log.count("stopped jog") >= 3  # each refusal
+    assert log.count("ok stop: back to neutral") + log.count("stopped jog") >= 3  # each refusal
     t, c = _poses(tmp_path / "vr" / "trace.csv")
     assert (c[-1] == NEUTRAL).all()
 
@@ -223,3 +223,52 @@ def test_trimmed_text_keeps_other_layouts():
     assert parse_profile(back).servos.trim_deg[6] == -4.5
     assert SERVO_NAMES[6] == "RF.alpha" and "RF.alpha -4.5" in back["servos"]["trim_deg"]["source"]
     assert json.dumps(back)  # plain data
+
+
+def test_jog_limits_on_the_host(tmp_path):
+    """gw_jog_limit, the C the UNO runs, on the host: the trim range refuses, the servo limits clamp."""
+    import subprocess
+
+    from linkhelpers import FW, _require_toolchain, header_for
+
+    from gridwalk.export.robot_tables import export
+    from gridwalk.robot.profile import profile_toml, read_profile, set_value
+
+    _require_toolchain()
+    doc = tomllib.loads(Path(DEFAULT_PROFILE).read_text())
+    trims = [15.0, -2.0] + [0.0] * 10
+    lo = [10.0, 85.0] + [10.0] * 10
+    hi = [170.0, 170.0, 95.05] + [170.0] * 9
+    for key, v in (("trim_deg", trims), ("min_deg", lo), ("max_deg", hi)):
+        doc = set_value(doc, f"servos.{key}", v)
+    (tmp_path / "p.toml").write_text(profile_toml(doc))
+    prof = read_profile(tmp_path / "p.toml")  # the schema only: these limits leave no gait reachable
+    export(prof, tmp_path / "profile", golden=False)
+    (tmp_path / "plan").mkdir()
+    (tmp_path / "plan" / "dataArray.h").write_text(header_for([{"primitive": "forward", "count": 1}]))
+    r = subprocess.run(["make", "--no-print-directory", "-C", str(FW), f"BUILD={tmp_path / 'b'}",
+                        f"PLAN_DIR={tmp_path / 'plan'}", f"PROFILE_DIR={tmp_path / 'profile'}", "host"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+
+    def jog(j, tenths):
+        out = subprocess.run([str(tmp_path / "b" / "host" / "gw_host"), "jog", str(j), str(tenths)],
+                             capture_output=True, text=True, check=True).stdout.split()
+        assert out[4] == "allowed" and out[7] == "counts"
+        return out[1], int(out[2]), out[3], (int(out[5]), int(out[6])), [int(v) for v in out[8:]]
+
+    rest = [n + t for n, t in zip(prof.servos.neutral_deg, trims)]
+
+    def counts(j, deg):
+        d = list(rest)
+        d[j] += deg
+        return servo_deg_to_counts(prof, d).tolist()
+
+    allowed, limits = prof.jog_bounds_tenths()
+    assert allowed[0] == (-350, 50) and limits[1] == (-30, 820) and limits[2] == (-800, 50)
+    assert jog(0, 50) == ("ok", 50, "LF.alpha", (-350, 50), counts(0, 5.0))   # trim 15 + 5 = 20: the range's end
+    assert jog(0, 51)[:2] == ("outside", 51) and jog(0, 51)[4] == counts(0, 0.0)
+    assert jog(0, -350) == ("ok", -350, "LF.alpha", (-350, 50), counts(0, -35.0))  # 15 - 35 = -20
+    assert jog(1, -100) == ("clamped", -30, "LF.beta", (-180, 220), counts(1, -3.0))  # neutral 88, min 85
+    assert jog(2, 60) == ("clamped", 50, "LF.gamma", (-200, 200), counts(2, 5.0))  # max 95.05: whole tenths
+    assert jog(11, -7) == ("ok", -7, "RR.gamma", (-200, 200), counts(11, -0.7))

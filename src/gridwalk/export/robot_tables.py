@@ -50,8 +50,9 @@ Servo degrees of joint j: deg = gw_servo_neutral_deg[j] + gw_servo_sign[j] * (th
   + gw_servo_trim_deg[j], theta0 = (GW_ALPHA0_DEG, GW_BETA0_DEG, 0); joint j drives PCA9685 output
   gw_servo_channel[j]; counts = floor(GW_PWM_COUNT_0DEG + (GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG) * deg / 180
   + 0.5) (Python computes in double: allow 1 count and 0.01 deg when comparing float results).
-  gw_servo_names[j] names joint j ("LF.alpha": leg LF LR RF RR, joint alpha beta gamma) in messages; the line
-  mode's jog keeps gw_servo_trim_deg[j] + jog within GW_TRIM_MIN_DEG..GW_TRIM_MAX_DEG.
+  gw_servo_names[j] names joint j ("LF.alpha": leg LF LR RF RR, joint alpha beta gamma) in messages. The line
+  mode's jog of joint j (tenths of a degree from neutral + trim) is refused outside gw_jog_allowed[j] (trim +
+  jog inside [servos] trim_deg's range) and clamped to gw_jog_limits[j] (the servo limits), both (lo, hi).
 Servo speed: no servo may turn faster than GW_SPEED_LIMIT_DEG_S over a move (the tables keep to it; the
   firmware's mover lengthens any move that would not, to whole ticks).
 Gaits (gait set GW_GAIT_SET): gait g (a primitive code 0..GW_PRIM_COUNT-1, or GW_GAIT_STAND) is the moves
@@ -102,11 +103,12 @@ def header_text(profile: RobotProfile) -> str:
     out.append(f"static const int8_t gw_servo_sign[GW_N_JOINTS] GW_PROGMEM = {_arr(s.sign, str)};")
     for key in ("neutral_deg", "trim_deg", "min_deg", "max_deg"):
         out.append(f"static const float gw_servo_{key}[GW_N_JOINTS] GW_PROGMEM = {_arr(getattr(s, key), _f)};")
-    # The line mode's one-servo jog (`j SERVO DEG`) keeps trim + jog inside the trims' range; without a stated
-    # range only the servo limits bound it.
-    lo, hi = profile.trim_range_deg or (-180.0, 180.0)
-    out.append(f"#define GW_TRIM_MIN_DEG {_f(lo)} /* [servos] trim_deg range */")
-    out.append(f"#define GW_TRIM_MAX_DEG {_f(hi)}")
+    # The line mode's one-servo jog (`j SERVO DEG`, tenths of a degree from neutral + trim): refused outside
+    # gw_jog_allowed (trim + jog inside the trims' range), clamped to gw_jog_limits (the servo limits).
+    allowed, limits = profile.jog_bounds_tenths()
+    rows = lambda b: "{" + ", ".join(_arr(r, str) for r in b) + "}"  # noqa: E731
+    out.append(f"static const int16_t gw_jog_allowed[GW_N_JOINTS][2] GW_PROGMEM = {rows(allowed)};")
+    out.append(f"static const int16_t gw_jog_limits[GW_N_JOINTS][2] GW_PROGMEM = {rows(limits)};")
     width = max(len(n) for n in SERVO_NAMES) + 1
     out.append(f"static const char gw_servo_names[GW_N_JOINTS][{width}] GW_PROGMEM = "
                f"{_arr(SERVO_NAMES, lambda n: c_escape(n, 'string'))};")

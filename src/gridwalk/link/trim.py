@@ -82,16 +82,18 @@ class Trimmer:
         return float(self.profile.servos.trim_deg[j])
 
     def check(self, j: int, off: float) -> None:
-        """Refuses a jog whose trim the profile would refuse (its range, or neutral + trim past a limit)."""
-        s, new = self.profile.servos, round(self.trim(j) + off, 3)
-        rng = self.profile.trim_range_deg
-        if rng and not rng[0] - 1e-9 <= new <= rng[1] + 1e-9:
+        """Refuses a jog whose trim the profile would refuse (its range, or neutral + trim past a limit), with the
+        firmware's bounds (RobotProfile.jog_bounds_tenths, the numbers of gw_profile.h)."""
+        allowed, limits = self.profile.jog_bounds_tenths()
+        t, new = round(off * 10), round(self.trim(j) + off, 3)
+        rng = self.profile.trim_range_deg or (-180.0, 180.0)
+        if not allowed[j][0] <= t <= allowed[j][1]:
             raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: the trim would be {_fmt(new)} deg, outside the "
                           f"profile's range {rng[0]:g}..{rng[1]:g} ([servos] trim_deg)")
-        rest = s.neutral_deg[j] + new
-        if not s.min_deg[j] <= rest <= s.max_deg[j]:
-            raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: neutral + trim would be {rest:g} deg, outside the "
-                          f"servo limits {s.min_deg[j]:g}..{s.max_deg[j]:g}")
+        if not limits[j][0] <= t <= limits[j][1]:
+            s = self.profile.servos
+            raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: neutral + trim would be {s.neutral_deg[j] + new:g} deg, "
+                          f"outside the servo limits {s.min_deg[j]:g}..{s.max_deg[j]:g}")
 
     # --- the robot ---
     def _say(self, line: str, want) -> str:
@@ -157,6 +159,10 @@ def connect(port: str, profile, ack_timeout: float):
                             f"the profile gives {want:08x}): its neutral pose is not this profile's; flash "
                             f"`gridwalk calibrate neutral --profile PROFILE --out RUN_DIR` first")
         st = link.status()
+        end = time.monotonic() + 3.0  # the neutral firmware's own stand call, just after power-on, ends soon
+        while st.state in (State.RUNNING, State.MOVING) and time.monotonic() < end:
+            link.pump(0.2)
+            st = link.status()
         if st.state in (State.RUNNING, State.MOVING):
             raise LinkError("the robot is walking: stop it first (gridwalk robot do stop --port ...)")
         if st.state == State.FAULT:

@@ -258,6 +258,21 @@ class RobotProfile:
         about = self.about("servos.trim_deg")
         return about.range if about and about.range else None
 
+    def jog_bounds_tenths(self) -> tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]]:
+        """The line mode's one-servo jog, per joint in tenths of a degree from neutral + trim: (the jogs whose
+        trim + jog stays inside the trim range, refused outside; the jogs the servo limits allow, clamped to).
+        gw_profile.h carries both; `gridwalk robot trim` checks with the same numbers."""
+        s, rng, eps = self.servos, self.trim_range_deg, 1e-6
+        allowed, limits = [], []
+        for j in range(N_JOINTS):
+            t = s.trim_deg[j]
+            lo, hi = rng if rng else (-180.0, 180.0)
+            allowed.append((math.ceil(round((lo - t) * 10, 6) - eps), math.floor(round((hi - t) * 10, 6) + eps)))
+            rest = min(max(s.neutral_deg[j] + t, s.min_deg[j]), s.max_deg[j])
+            limits.append((-math.floor(round((rest - s.min_deg[j]) * 10, 6) + eps),
+                           math.floor(round((s.max_deg[j] - rest) * 10, 6) + eps)))
+        return tuple(allowed), tuple(limits)
+
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
         trims = tuple(float(t) for t in trim_deg)
