@@ -272,3 +272,51 @@ def test_jog_limits_on_the_host(tmp_path):
     assert jog(1, -100) == ("clamped", -30, "LF.beta", (-180, 220), counts(1, -3.0))  # neutral 88, min 85
     assert jog(2, 60) == ("clamped", 50, "LF.gamma", (-200, 200), counts(2, 5.0))  # max 95.05: whole tenths
     assert jog(11, -7) == ("ok", -7, "RR.gamma", (-200, 200), counts(11, -0.7))
+
+
+def test_robot_trim_at_a_terminal(neutral, tmp_path):
+    """The interactive form on a real terminal (a pty): prompts, + / - steps, a refusal that does not end the
+    session, quit writes nothing (exit 1) and takes the robot back to neutral; then accept writes."""
+    import os
+    import pty
+    import select
+    import time
+
+    gridwalk = str(Path(sys.executable).with_name("gridwalk"))
+
+    def session(keys: list[str], out: Path) -> tuple[int, str]:
+        pid, fd = pty.fork()
+        if pid == 0:  # the child: gridwalk with the pty as its terminal
+            os.execv(gridwalk, [gridwalk, "robot", "trim", "--port", vr.port, "--out", str(out), "--step", "1"])
+        text = b""
+
+        def read_until(done, seconds: float) -> None:
+            nonlocal text
+            end = time.monotonic() + seconds
+            while not done() and time.monotonic() < end:
+                if select.select([fd], [], [], 0.05)[0]:
+                    try:
+                        text += os.read(fd, 4096)
+                    except OSError:  # the child ended
+                        return
+        for k in keys:
+            n = text.count(b"] > ")
+            read_until(lambda: text.count(b"] > ") > n, 15.0)  # the next prompt
+            assert text.count(b"] > ") > n, text.decode("utf-8", "replace")
+            os.write(fd, (k + "\n").encode())
+        read_until(lambda: False, 3.0)  # to the end
+        _, status = os.waitpid(pid, 0)
+        os.close(fd)
+        return os.waitstatus_to_exitcode(status), text.decode("utf-8", "replace")
+
+    vr = _vr(neutral, tmp_path / "vr")
+    try:
+        code, text = session(["RF.beta", "+", "++", "-", "30", "quit"], tmp_path / "q.toml")
+        assert code == 1 and "[RF.beta +3.0] > " in text and "[RF.beta +2.0] > " in text
+        assert "refused: RF.beta +30.0: the trim would be +30.0 deg" in text and "nothing written" in text
+        assert not (tmp_path / "q.toml").exists()
+        code, text = session(["#7", "-", "accept"], tmp_path / "a.toml")
+        assert code == 0 and "wrote " in text
+    finally:
+        vr.stop()
+    assert load_profile(tmp_path / "a.toml").servos.trim_deg[7] == -1.0

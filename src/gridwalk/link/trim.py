@@ -98,7 +98,7 @@ class Trimmer:
     # --- the robot ---
     def _say(self, line: str, want) -> str:
         """Sends one line-mode command; returns the first answer line `want` accepts (or an error line)."""
-        self.link.pump(0.0)
+        self.link.pump(0.01)  # what came before this command is not its answer
         self.lines.clear()
         try:
             self.link.ser.write(line.encode("ascii") + b"\n")
@@ -203,10 +203,10 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
 # The session: interactive, scripted (stdin) or --set
 
 HELP = """commands (one a line):
-  SERVO            select a servo: 0..11 or LF.alpha .. RR.gamma (n / p: next / previous)
+  SERVO            select a servo: LF.alpha .. RR.gamma, or #0 .. #11 (n / p: next / previous)
   + or -           jog the selected servo one step ({step:g} deg; ++ or --- for more steps)
   DEG              offset of the selected servo from the profile's neutral, e.g. 3.5 or -2 (absolute)
-  SERVO DEG        select SERVO and set its offset
+  SERVO DEG        select SERVO (a name, or 0..11) and set its offset
   show             the offsets and the trims they give
   stop             every offset back to 0 (the robot returns to neutral)
   accept           write the new profile with trim = old trim + offset, and end
@@ -271,7 +271,7 @@ class Session:
             elif len(words) == 1 and re.fullmatch(r"[+-]?(\d+\.?\d*|\.\d+)", cmd):
                 self._jog(self.sel, _degrees(cmd, "offset"))
             elif len(words) == 1:
-                self.sel = servo_index(words[0])
+                self.sel = servo_index(words[0][1:] if words[0].startswith("#") else words[0])
                 self.out(self.status(self.sel))
             elif len(words) == 2:
                 self._jog(servo_index(words[0]), _degrees(words[1], f"offset of {words[0]}"))
