@@ -125,7 +125,13 @@ class Trimmer:
         return m
 
     def query(self) -> list[float]:
-        self._offsets_of(self._say("j", lambda ln: ln.startswith("jog: offsets")))
+        ln = self._say("j", lambda ln: ln.startswith("jog: offsets"))
+        if ln.startswith("error: unknown command"):
+            from gridwalk.link.client import LinkError
+
+            raise LinkError("the robot's firmware has no servo jog: flash firmware of this gridwalk version "
+                            "(gridwalk calibrate neutral --out RUN_DIR, then gridwalk firmware flash RUN_DIR)")
+        self._offsets_of(ln)
         return list(self.offsets)
 
     def jog(self, j: int, off: float) -> tuple[float, bool]:
