@@ -67,6 +67,10 @@ uint16_t gw_deg_to_counts(float deg) {
   return (uint16_t)r;
 }
 
+float gw_counts_to_deg(uint16_t c) {
+  return (float)((int16_t)c - GW_PWM_COUNT_0DEG) * 180.0f / (float)(GW_PWM_COUNT_180DEG - GW_PWM_COUNT_0DEG);
+}
+
 void gw_pose_counts(const float deg[GW_NJ], uint16_t counts[GW_NJ]) {
   for (uint8_t j = 0; j < GW_NJ; j++) counts[j] = gw_deg_to_counts(deg[j]);
 }
@@ -74,6 +78,23 @@ void gw_pose_counts(const float deg[GW_NJ], uint16_t counts[GW_NJ]) {
 void gw_neutral_deg(float deg[GW_NJ]) {
   // theta = theta0 for every joint: deg = neutral + trim, within the limits.
   for (uint8_t j = 0; j < GW_NJ; j++) deg[j] = clampf(gwr_neutral_deg(j) + gwr_trim_deg(j), gwr_min_deg(j), gwr_max_deg(j));
+}
+
+uint8_t gw_jog_limit(uint8_t j, int16_t *tenths, int16_t allowed[2]) {
+  const int16_t t = *tenths;
+  allowed[0] = gwr_jog_allowed(j, 0);
+  allowed[1] = gwr_jog_allowed(j, 1);
+  // refused, not clamped: a trim outside its range would be refused by the profile later
+  if (t < allowed[0] || t > allowed[1]) return GW_JOG_OUTSIDE;
+  const int16_t lo = gwr_jog_limit(j, 0), hi = gwr_jog_limit(j, 1);
+  if (t >= lo && t <= hi) return GW_JOG_OK;
+  *tenths = t < lo ? lo : hi;
+  return GW_JOG_CLAMPED;
+}
+
+void gw_jog_pose(const int16_t jog[GW_NJ], float deg[GW_NJ]) {
+  gw_neutral_deg(deg);
+  for (uint8_t j = 0; j < GW_NJ; j++) deg[j] += (float)jog[j] * 0.1f;
 }
 
 uint8_t gw_gait_len(uint8_t prim) { return gwr_gait_moves(prim); }
