@@ -36,6 +36,10 @@ CANDIDATES = {
     "  + foot sub-moves 20, hold 20": {**CHOSEN, "foot_sub_move_ms": 20, "touchdown_hold_ms": 20},
     "  + foot sub-moves 20, body 160": {**CHOSEN, "foot_sub_move_ms": 20, "turn_body_move_ms": 160},
     "  + foot sub-moves 20, body 120": {**CHOSEN, "foot_sub_move_ms": 20, "turn_body_move_ms": 120},
+    "  + foot sub-moves 20, lift 17": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 17.0},
+    "  + foot sub-moves 20, lift 17, hold 20": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 17.0,
+                                                "touchdown_hold_ms": 20},
+    "  + foot sub-moves 20, lift 15": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 15.0},
     "split 27, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 27.0, "foot_sub_move_ms": 20},
     "split 30, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 30.0, "foot_sub_move_ms": 20},
 }
