@@ -12,7 +12,8 @@ Prints:
 3. the time-step check of the chosen candidate;
 4. a 90 deg turn (3 calls between two forward calls) on `--trials` randomised robots, fitted values held
    (the standard turn's 6 calls for scale);
-5. three trimmed robots (residual zero errors sigma 0.75 deg drawn once each) on floors of friction 0.4 ... 1.0.
+5. three trimmed robots (residual zero errors sigma 0.75 deg drawn once each) on floors of friction 0.4 ... 1.0;
+6. the turn's lift (20, 17, 15 mm) against untrimmed robots: how many drag a carried foot on the floor.
 "Fitted twin": `--fitted P3.toml` (`gridwalk calibrate twin`'s output), else the values that command gives from
 the paper's figures (servo_kp_nm_per_rad 1.6956, pwm_clock_error -0.0026884; /work/fast/NOTES.md).
 """
@@ -40,6 +41,8 @@ CANDIDATES = {
     "  + foot sub-moves 20, lift 17, hold 20": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 17.0,
                                                 "touchdown_hold_ms": 20},
     "  + foot sub-moves 20, lift 15": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 15.0},
+    "  + foot sub-moves 20, margin 14": {**CHOSEN, "foot_sub_move_ms": 20, "turn_margin_mm": 14.0},
+    "  + foot sub-moves 20, margin 16": {**CHOSEN, "foot_sub_move_ms": 20, "turn_margin_mm": 16.0},
     "split 27, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 27.0, "foot_sub_move_ms": 20},
     "split 30, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 30.0, "foot_sub_move_ms": 20},
 }
@@ -191,6 +194,51 @@ def trimmed_robots(profile, fitted: dict, robots: int = 3, sigma: float = 0.75) 
             print(f"   {name:<8} robot {robot}: " + "   ".join(cells), flush=True)
 
 
+def _drag_trial(args):
+    """One randomised robot (all physical values drawn): its mean yaw per call (2nd and 3rd) and how many of its
+    carries ("move" sub-moves) had the carried foot touching the floor for at least two records."""
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import sample_trial
+
+    profile, twin, seq = args
+    t, zero, _ = sample_trial(profile, twin, np.random.default_rng(seq))
+    cmd = python_commands(profile, [{"primitive": "turn_left", "count": 3}])
+    tr = simulate(profile, t, cmd, zero_deg=zero)
+    sch = metrics.schedule(profile, cmd.calls)
+    drags = 0
+    for m in range(len(sch.label)):
+        if sch.label[m].startswith("move") and sch.call[m] > 0:
+            leg = int(np.flatnonzero(sch.lifted[m])[0])
+            i0, i1 = metrics._at(tr, sch.t0_ms[m]), metrics._at(tr, sch.t1_ms[m])
+            drags += int(tr.foot_contact[i0 + 1:i1 + 1, leg].sum() >= 2)
+    calls = metrics.per_call(tr, cmd.calls)
+    return float(np.mean([c.yaw_deg for c in calls[1:]])), drags
+
+
+def lift_drag(profile, trials: int, jobs: int, seed: int) -> None:
+    from gridwalk.sim.trials import twin_of
+
+    print(f"\n6. turn lift against untrimmed robots ({trials} robots, all physical values drawn, zero errors sigma "
+          f"3 deg, seed {seed}): yaw per call, robots with a carried foot dragging on the floor")
+    for lift in (20.0, 17.0, 15.0):
+        p = variant(profile, **{**CANDIDATES["  + foot sub-moves 20 ms"], "turn_lift_mm": lift})
+        tasks = [(p, twin_of(p), s) for s in np.random.SeedSequence(seed).spawn(trials)]
+        if jobs > 1:
+            import multiprocessing as mp
+
+            with mp.get_context("fork").Pool(jobs) as pool:
+                out = pool.map(_drag_trial, tasks)
+        else:
+            out = [_drag_trial(t) for t in tasks]
+        yaw = np.array([o[0] for o in out])
+        dragging = np.array([o[1] for o in out]) > 0
+        print(f"   lift {lift:4.1f} mm: {yaw.mean():5.2f} +- {yaw.std():.2f} deg (min {yaw.min():.1f}); "
+              f"{int(dragging.sum())} of {trials} robots drag a foot (their yaw {yaw[dragging].mean() if dragging.any() else float('nan'):.1f}, "
+              f"the others {yaw[~dragging].mean():.1f})")
+
+
 def candidates(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
     from gridwalk.robot.gaits import gait, nominal_motion
     from gridwalk.robot.kinematics import _ik
@@ -269,6 +317,7 @@ def main() -> int:
     dt_check(profile)
     turn_blocks(profile, fitted, args.trials, args.jobs, args.seed)
     trimmed_robots(profile, fitted)
+    lift_drag(profile, args.trials, args.jobs, args.seed)
     print(f"\n({time.perf_counter() - t0:.0f} s wall)")
     return 0
 
