@@ -153,6 +153,11 @@ def test_robot_trim_writes_the_profile_and_its_firmware_stands_trimmed(neutral, 
         assert main(["robot", "trim", "--port", vr.port, "--profile", "new.toml", "--out", "bad.toml"]) == 2
         assert "other robot tables" in capsys.readouterr().err
         assert not Path("bad.toml").exists()
+        # the line mode's jog through `robot do` too (its answer ends the command)
+        assert main(["robot", "do", "j RR.alpha 1", "--port", vr.port, "--timeout", "5"]) == 0
+        assert capsys.readouterr().out.startswith("jog RR.alpha +1.0: offsets")
+        assert main(["robot", "do", "stop", "--port", vr.port, "--timeout", "5"]) == 0
+        assert "ok stop: back to neutral" in capsys.readouterr().out
     finally:
         vr.stop()
     log = (tmp_path / "vr" / "serial.log").read_bytes().decode("ascii", "replace")

@@ -41,8 +41,10 @@ NEUTRAL = (
     "Mount each horn on its spline as close as it goes to the neutral stance: each leg's hip pitch at alpha0 "
     "and knee at beta0 (the two segments symmetric about the leg line, foot under the hip), hip roll leaning "
     "the leg out by gamma0 (`gridwalk robot show` prints them).",
-    "What the spline's teeth cannot reach, put into the profile's [servos] trim_deg (degrees, + = the servo's "
-    "own positive direction), rebuild, and check again until every leg is straight and square.",
+    "What the spline's teeth cannot reach goes into the profile's [servos] trim_deg (degrees, + = the servo's "
+    "own positive direction): with this firmware running, `gridwalk robot trim --port PORT [--profile P] --out "
+    "NEW.toml` (P: the profile this run was made from) jogs one servo at a time until every leg is straight and square and writes the trims to a new profile "
+    "(or edit trim_deg by hand, rebuild, and check again).",
 )
 
 

@@ -10,7 +10,7 @@ import time
 
 from gridwalk.errors import UserError
 
-TERMINAL = ("error:", "status:", "help:", "done", "stopped", "paused", "ok stop", "ok pause")
+TERMINAL = ("error:", "status:", "help:", "done", "stopped", "paused", "ok stop", "ok pause", "jog")
 
 
 def _positive_float(name: str, v: float) -> float:
