@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
+from typing import Callable
 
 from gridwalk.errors import UserError
 from gridwalk.robot.profile import JOINT_NAMES, LEG_NAMES, N_JOINTS, SERVO_NAMES
@@ -64,6 +65,22 @@ class Refused(UserError):
     """The robot (or the profile's range) refused one jog; the session goes on."""
 
 
+def check_jog(profile, j: int, off: float) -> None:
+    """Refuses a jog of servo j by `off` deg whose trim the profile would refuse (its range, or neutral + trim past
+    a servo limit), with the firmware's own bounds (RobotProfile.jog_bounds_tenths, the numbers of gw_profile.h)."""
+    allowed, limits = profile.jog_bounds_tenths()
+    trim = float(profile.servos.trim_deg[j])
+    t, new = round(off * 10), round(trim + off, 3)
+    rng = profile.trim_range_deg or (-180.0, 180.0)
+    if not allowed[j][0] <= t <= allowed[j][1]:
+        raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: the trim would be {_fmt(new)} deg, outside the "
+                      f"profile's range {rng[0]:g}..{rng[1]:g} ([servos] trim_deg)")
+    if not limits[j][0] <= t <= limits[j][1]:
+        s = profile.servos
+        raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: neutral + trim would be {s.neutral_deg[j] + new:g} deg, "
+                      f"outside the servo limits {s.min_deg[j]:g}..{s.max_deg[j]:g}")
+
+
 @dataclass
 class Trimmer:
     """The profile's trims and the robot's jog, one servo at a time. `link` is a connected gridwalk Link."""
@@ -82,18 +99,7 @@ class Trimmer:
         return float(self.profile.servos.trim_deg[j])
 
     def check(self, j: int, off: float) -> None:
-        """Refuses a jog whose trim the profile would refuse (its range, or neutral + trim past a limit), with the
-        firmware's bounds (RobotProfile.jog_bounds_tenths, the numbers of gw_profile.h)."""
-        allowed, limits = self.profile.jog_bounds_tenths()
-        t, new = round(off * 10), round(self.trim(j) + off, 3)
-        rng = self.profile.trim_range_deg or (-180.0, 180.0)
-        if not allowed[j][0] <= t <= allowed[j][1]:
-            raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: the trim would be {_fmt(new)} deg, outside the "
-                          f"profile's range {rng[0]:g}..{rng[1]:g} ([servos] trim_deg)")
-        if not limits[j][0] <= t <= limits[j][1]:
-            s = self.profile.servos
-            raise Refused(f"{SERVO_NAMES[j]} {_fmt(off)}: neutral + trim would be {s.neutral_deg[j] + new:g} deg, "
-                          f"outside the servo limits {s.min_deg[j]:g}..{s.max_deg[j]:g}")
+        check_jog(self.profile, j, off)
 
     # --- the robot ---
     def _say(self, line: str, want) -> str:
@@ -222,7 +228,7 @@ HELP = """commands (one a line):
 @dataclass
 class Session:
     t: Trimmer
-    out: callable = print
+    out: Callable[[str], None] = print
     step: float = STEP_DEG
     strict: bool = False  # a script: a refused command ends the session (nothing written)
     sel: int = 0
@@ -294,8 +300,6 @@ class Session:
 def _parse_sets(items: list[str], profile) -> list[tuple[int, float]]:
     """--set SERVO=DEG items, each checked against the profile before the robot is touched."""
     out: list[tuple[int, float]] = []
-    probe = Trimmer.__new__(Trimmer)
-    probe.profile = profile
     for item in items:
         name, sep, val = item.partition("=")
         if not sep:
@@ -306,7 +310,7 @@ def _parse_sets(items: list[str], profile) -> list[tuple[int, float]]:
             raise UserError(f"--set {item!r}: {e}") from None
         off = _degrees(val, f"--set {item!r}")
         try:
-            probe.check(j, off)
+            check_jog(profile, j, off)
         except Refused as e:
             raise UserError(f"--set {item!r}: {e}") from None
         if any(k == j for k, _ in out):
