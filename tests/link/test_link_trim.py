@@ -325,3 +325,24 @@ def test_robot_trim_at_a_terminal(neutral, tmp_path):
     finally:
         vr.stop()
     assert load_profile(tmp_path / "a.toml").servos.trim_deg[7] == -1.0
+
+
+def test_jog_drives_the_servo_on_its_profile_channel(tmp_path):
+    """Joint j = 3 * leg + joint is named by the profile and drives the PCA9685 output the profile maps it to:
+    with the channels wired in reverse, jogging LF.alpha (joint 0) moves output 11 and nothing else."""
+    from gridwalk.robot.profile import profile_toml, set_value
+
+    from linkhelpers import _require_toolchain
+
+    _require_toolchain()
+    doc = set_value(tomllib.loads(Path(DEFAULT_PROFILE).read_text()), "servos.channel", list(range(11, -1, -1)))
+    (tmp_path / "rev.toml").write_text(profile_toml(doc))
+    assert main(["calibrate", "neutral", "--profile", str(tmp_path / "rev.toml"), "--out", str(tmp_path / "run")]) == 0
+    s = _sim(tmp_path / "run" / "firmware" / "gridwalk.elf", tmp_path / "sim", ["2000:j LF.alpha 3.5"], 2500)
+    assert _lines(s, "jog") == ["jog LF.alpha +3.5: offsets +3.5" + " 0.0" * 11]
+    raw: dict[int, list[int]] = {}
+    with open(s["trace"]) as fh:
+        for r in csv.DictReader(fh):
+            raw.setdefault(int(r["channel"]), []).append(int(r["counts"]))
+    assert raw[11][-1] == NEUTRAL[0] + 9
+    assert all(v[-1] == NEUTRAL[11 - ch] for ch, v in raw.items() if ch != 11)
