@@ -164,7 +164,6 @@ void print_status() {
   print_where(F(","));
 }
 
-
 // The mover at the pose last written, at plan time 0 (the plan clock restarted).
 void from_held() {
   float from[GW_NJ];
