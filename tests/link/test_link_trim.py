@@ -156,8 +156,17 @@ def test_robot_trim_writes_the_profile_and_its_firmware_stands_trimmed(neutral, 
         # the line mode's jog through `robot do` too (its answer ends the command)
         assert main(["robot", "do", "j RR.alpha 1", "--port", vr.port, "--timeout", "5"]) == 0
         assert capsys.readouterr().out.startswith("jog RR.alpha +1.0: offsets")
-        assert main(["robot", "do", "stop", "--port", vr.port, "--timeout", "5"]) == 0
-        assert "ok stop: back to neutral" in capsys.readouterr().out
+        from gridwalk.link.client import Link  # a STOP frame cancels the jog as the line's `stop` does
+        from gridwalk.link.proto import State, T
+
+        link = Link(vr.port, ack_timeout=0.5)
+        try:
+            link.connect()
+            link.request(T.STOP)
+            link.pump(0.3)
+            assert link.status().state != State.MOVING
+        finally:
+            link.close()
     finally:
         vr.stop()
     log = (tmp_path / "vr" / "serial.log").read_bytes().decode("ascii", "replace")
