@@ -289,8 +289,8 @@ def test_jog_limits_on_the_host(tmp_path):
 
 
 def test_robot_trim_at_a_terminal(neutral, tmp_path):
-    """The interactive form on a real terminal (a pty): prompts, + / - steps, a refusal that does not end the
-    session, quit writes nothing (exit 1) and takes the robot back to neutral; then accept writes."""
+    """The interactive form on a real terminal (a pty): prompts, + / - steps and arrow keys, a refusal that does
+    not end the session, quit writes nothing (exit 1) and takes the robot back to neutral; then accept writes."""
     import os
     import pty
     import select
@@ -317,7 +317,7 @@ def test_robot_trim_at_a_terminal(neutral, tmp_path):
             n = text.count(b"] > ")
             read_until(lambda: text.count(b"] > ") > n, 15.0)  # the next prompt
             assert text.count(b"] > ") > n, text.decode("utf-8", "replace")
-            os.write(fd, (k + "\n").encode())
+            os.write(fd, (k if k.startswith("\x1b") else k + "\n").encode())  # an arrow key acts at once
         read_until(lambda: False, 3.0)  # to the end
         _, status = os.waitpid(pid, 0)
         os.close(fd)
@@ -325,11 +325,13 @@ def test_robot_trim_at_a_terminal(neutral, tmp_path):
 
     vr = _vr(neutral, tmp_path / "vr")
     try:
-        code, text = session(["RF.beta", "+", "++", "-", "30", "quit"], tmp_path / "q.toml")
-        assert code == 1 and "[RF.beta +3.0] > " in text and "[RF.beta +2.0] > " in text
-        assert "refused: RF.beta +30.0: the trim would be +30.0 deg" in text and "nothing written" in text
+        up, down, right = "\x1b[A", "\x1b[B", "\x1b[C"
+        code, text = session(["RF.beta", "+", up, "++", down, "30", right, "quit"], tmp_path / "q.toml")
+        assert code == 1 and all(f"[RF.beta {v}] > " in text for v in ("+1.0", "+2.0", "+4.0", "+3.0"))
+        assert "refused: RF.beta +30.0: the trim would be +30.0 deg" in text and "[RF.gamma 0.0] > " in text
+        assert "nothing written" in text
         assert not (tmp_path / "q.toml").exists()
-        code, text = session(["#7", "-", "accept"], tmp_path / "a.toml")
+        code, text = session(["#8\x7f7", down, "accept"], tmp_path / "a.toml")  # a typo taken back
         assert code == 0 and "wrote " in text
     finally:
         vr.stop()

@@ -15,6 +15,7 @@ LF.alpha=+3.5` (repeatable) for offsets measured already. Nothing is written unl
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import sys
@@ -216,7 +217,8 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
 
 HELP = """commands (one a line):
   SERVO            select a servo: LF.alpha .. RR.gamma, or #0 .. #11 (n / p: next / previous)
-  + or -           jog the selected servo one step ({step:g} deg; ++ or --- for more steps)
+  + or -           jog the selected servo one step ({step:g} deg; ++ or --- for more steps); at a terminal
+                   the up / down arrow keys do it at once, left / right select the previous / next servo
   DEG              offset of the selected servo from the profile's neutral, e.g. 3.5 or -2 (absolute)
   SERVO DEG        select SERVO (a name, or 0..11) and set its offset
   show             the offsets and the trims they give
@@ -359,15 +361,15 @@ def cmd_robot_trim(args) -> int:
                 say(f"robot trim on {args.port}: every servo stands in the neutral of {prof_path.name}. Jog one "
                     f"servo at a time until each leg is straight and square; `help` lists the commands.")
                 say(session.status(0))
-            while not session.done:
-                try:
-                    line = input(f"[{SERVO_NAMES[session.sel]} {_fmt(t.offsets[session.sel])}] > " if interactive
-                                 else "")
-                except EOFError:
-                    break
-                if not interactive and line.strip():
-                    say(f"> {line.strip()}")
-                session.do(line)
+            with keys_at_once() if interactive else contextlib.nullcontext():
+                while not session.done:
+                    prompt = f"[{SERVO_NAMES[session.sel]} {_fmt(t.offsets[session.sel])}] > "
+                    line = read_command(prompt) if interactive else sys.stdin.readline() or None
+                    if line is None:  # the end of the input (Ctrl-D)
+                        break
+                    if not interactive and line.strip():
+                        say(f"> {line.strip()}")
+                    session.do(line)
             if not session.accepted:
                 if interactive:
                     t.cancel()
@@ -396,6 +398,68 @@ def cmd_robot_trim(args) -> int:
     print(f"wrote {out}: [servos] trim_deg = old trim + jog ({trims}). The robot holds the jog until it is reset; "
           f"next: gridwalk calibrate neutral --profile {out} --out RUN_DIR, flash it and check the legs")
     return 0
+
+
+ARROWS = {b"A": "+", b"B": "-", b"C": "n", b"D": "p"}  # ESC [ A..D: up, down, right, left
+
+
+class keys_at_once:
+    """The terminal in cbreak mode for the whole session (keys one by one, echoed by read_command; Ctrl-C still
+    interrupts), restored on the way out. Set once and at once (TCSANOW), so nothing typed ahead is lost."""
+
+    def __enter__(self):
+        import termios
+        import tty
+
+        self.fd = sys.stdin.fileno()
+        self.saved = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd, termios.TCSANOW)
+        return self
+
+    def __exit__(self, *exc):
+        import termios
+
+        termios.tcsetattr(self.fd, termios.TCSANOW, self.saved)
+
+
+def read_command(prompt: str) -> str | None:
+    """One command line from the terminal (in keys_at_once), with the arrow keys acting at once (up/down: + / -,
+    right/left: next / previous servo) when nothing is typed yet; None at the end of the input."""
+    import os
+    import select
+
+    fd = sys.stdin.fileno()
+    out = sys.stdout
+    out.write(prompt)
+    out.flush()
+    buf = ""
+    try:
+        while True:
+            ch = os.read(fd, 1)
+            if not ch or (ch == b"\x04" and not buf):
+                out.write("\n")
+                return None
+            if ch == b"\x1b":  # an escape sequence: an arrow key, or nothing we know
+                seq = b""
+                while len(seq) < 2 and select.select([fd], [], [], 0.05)[0]:
+                    seq += os.read(fd, 1)
+                key = ARROWS.get(seq[1:]) if seq[:1] == b"[" else None
+                if key and not buf:
+                    out.write(key + "\n")
+                    return key
+            elif ch in (b"\r", b"\n"):
+                out.write("\n")
+                return buf
+            elif ch in (b"\x7f", b"\x08"):
+                if buf:
+                    buf = buf[:-1]
+                    out.write("\b \b")
+            elif b" " <= ch < b"\x7f":
+                buf += ch.decode("ascii")
+                out.write(buf[-1])
+            out.flush()
+    finally:
+        out.flush()
 
 
 def _console_print():
