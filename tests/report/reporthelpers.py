@@ -55,3 +55,37 @@ def add_twin_outputs(run: Path, trials: int = 30) -> None:
            "simulated_seconds": 10290.0, "wall_seconds": 55.0}
     (run / "twin").mkdir(exist_ok=True)
     (run / "twin" / "twin.json").write_text(json.dumps(doc))
+
+
+def add_calibration_outputs(run: Path) -> None:
+    """RUN_DIR/calibration/ as `gridwalk calibrate twin --report RUN_DIR/calibration` writes it (fit.json,
+    fig6.json in calibrate/cli.py's and fig6.predict's formats, and fig6.png drawn by fig6.plot), with made-up
+    numbers; the fit and the prediction themselves are tested in tests/calibrate."""
+    from gridwalk.calibrate import fig6
+    from gridwalk.calibrate.trials import clopper_pearson
+    from gridwalk.runs import atomic_dir
+
+    fit = {"parameters": {"friction": {"value": 0.62, "was": 0.8, "range": [0.4, 1.0], "stderr": 0.03,
+                                       "at_bound": False}},
+           "figures": {"forward_mm": {"measured": 50.6, "tolerance": 0.5, "twin": 50.9, "residual": 0.3,
+                                      "fitted": True, "reached": True},
+                       "lateral_mm": {"measured": 1.0, "tolerance": 0.5, "twin": 2.4, "residual": 1.4,
+                                      "fitted": False, "reached": False},
+                       "left_deg": {"measured": 9.5, "tolerance": 0.2, "twin": 9.6, "residual": 0.1,
+                                    "fitted": True, "reached": True},
+                       "right_deg": {"measured": 9.2, "tolerance": 0.2, "twin": 9.1, "residual": -0.1,
+                                     "fitted": True, "reached": True}},
+           "unreached": {}, "fell": False, "evaluations": 12, "chosen": [], "reach": {}, "reachable": []}
+    rows = []
+    for m, (kt, km) in zip(fig6.MULTIPLIERS, [(0, 0), (0, 0), (1, 0), (9, 7), (20, 18), (4, 6)]):
+        row = {"multiplier": m}
+        for model, k in (("twin", kt), ("measured", km)):
+            row[model] = {"reached": k, "trials": 20, "rate": k / 20, "interval": list(clopper_pearson(k, 20)),
+                          "outcomes": {"reached_goal": k, "missed_goal": 20 - k}, "median_end_error_cm": 10.0}
+        rows.append(row)
+    pred = {"trials": 20, "seed": 0, "vary": "start", "calls_per_gait": 3, "mode": "paper", "cell_mm": 455.0,
+            "turn_calls_per_90": [14, 13], "multipliers": rows}
+    with atomic_dir(run / "calibration") as tmp:
+        (tmp / "fit.json").write_text(json.dumps(fit))
+        (tmp / "fig6.json").write_text(json.dumps(pred))
+        fig6.plot(pred, tmp / "fig6.png")

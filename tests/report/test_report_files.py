@@ -18,7 +18,7 @@ from PIL import Image
 
 from gridwalk.cli import main
 
-from reporthelpers import add_firmware_outputs, add_twin_outputs
+from reporthelpers import add_calibration_outputs, add_firmware_outputs, add_twin_outputs
 from samples import PAPER, PAPER_ROUTE
 
 # Pixel sizes of the paper run's figures (fixed layouts in gridwalk/report/figures.py, 100 dpi).
@@ -226,6 +226,28 @@ def test_a_calibration_run_has_a_report_without_a_map(tmp_path):
     assert sorted(p.name for p in (out / "report").iterdir()) == ["manifest.json", "plan.png", "report.html"]
     text = (out / "report" / "report.html").read_text()
     assert "What to measure" in text and "calibrate fit" in text
+
+
+def test_a_calibration_run_shows_the_twin_fit_and_the_fig6_prediction(tmp_path, capsys):
+    out = tmp_path / "cal"
+    assert main(["calibrate", "plan", "--out", str(out)]) == 0
+    add_calibration_outputs(out)
+    assert main(["report", str(out), "--quiet"]) == 0
+    report = out / "report"
+    assert sorted(p.name for p in report.glob("*.png")) == ["calibration.png", "fig6.png", "plan.png"]
+    for name in ("calibration.png", "fig6.png"):
+        assert_not_blank((report / name).read_bytes(), name)
+    # calibrate twin's fig6.png is the report's own figure, drawn once, not embedded a second time
+    assert (report / "fig6.png").read_bytes() == (out / "calibration" / "fig6.png").read_bytes()
+    page = parse(report / "report.html")
+    assert len(page.imgs) == 3
+    assert page.tables["twin-fit"] == [["friction", "0.8", "0.62 ± 0.03", "0.4 .. 1"]]
+    assert [r[0] for r in page.tables["fit-figures"]] == ["forward mm", "lateral mm", "left deg", "right deg"]
+    assert page.tables["fit-figures"][1][3] == "no"
+    (out / "calibration" / "fig6.json").write_text('{"trials": 20, "multipliers": [{"multiplier": 9}]}')
+    assert main(["report", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "fig6.json: not a Fig. 6 prediction" in err and err.count("\n") == 1
 
 
 def test_the_twin_figure_and_section_from_twin_json(paper_copy):

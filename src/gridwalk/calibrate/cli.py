@@ -294,7 +294,8 @@ def register(subparsers) -> None:
     w.add_argument("--seed", type=int, default=0, help="seed of the randomised trials (default 0)")
     w.add_argument("--jobs", type=int, default=1, help="processes for the trials (default 1)")
     w.add_argument("--report", default=None, metavar="DIR", help="folder for sensitivity.json, fit.json, "
-                   "fig6.json, fig6.png (default: beside --out, named after it with -twin)")
+                   "fig6.json, fig6.png (default: beside --out, named after it with -twin); RUN_DIR/calibration of "
+                   "the calibration run folder puts them where `gridwalk report RUN_DIR` draws them")
     w.add_argument("--date", default=None, help="date for the sources, YYYY-MM-DD (default today)")
     w.set_defaults(func=_cmd_twin)
 

@@ -180,36 +180,10 @@ def describe(pred: dict) -> list[str]:
 
 
 def plot(pred: dict, path) -> None:
-    """Bar chart PNG: success rate per multiplier with exact 95 % intervals, each model, and the paper's 9."""
-    import matplotlib
+    """Bar chart PNG: success rate per multiplier with exact 95 % intervals, each model, and the paper's 9 (the
+    report's figure, gridwalk.report.figures.fig6_prediction; `gridwalk report` draws the same from fig6.json)."""
+    from pathlib import Path
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gridwalk.report.figures import fig6_prediction
 
-    models = [m for m in ("twin", "measured") if m in pred["multipliers"][0]]
-    ms = [r["multiplier"] for r in pred["multipliers"]]
-    w = 0.8 / (len(models) + 1)
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=120)
-    colours = {"twin": "#4c72b0", "measured": "#dd8452"}
-    labels = {"twin": "twin as fitted", "measured": "measured figures, twin spread"}
-    for i, m in enumerate(models):
-        x = np.array(ms) + (i - len(models) / 2) * w
-        rate = np.array([r[m]["rate"] for r in pred["multipliers"]])
-        lo = np.array([r[m]["interval"][0] for r in pred["multipliers"]])
-        hi = np.array([r[m]["interval"][1] for r in pred["multipliers"]])
-        ax.bar(x, 100 * rate, w, color=colours[m], label=f"{labels[m]} ({pred['trials']} trials, vary {pred['vary']})")
-        ax.errorbar(x, 100 * rate, yerr=[100 * (rate - lo), 100 * (hi - rate)], fmt="none", ecolor="black",
-                    capsize=3, lw=1)
-    xp = 9 + (len(models) / 2) * w
-    ax.bar([xp], [100], w, color="#55a868", label="paper: 9 reached 5/5")
-    lo9, _ = clopper_pearson(5, 5)
-    ax.errorbar([xp], [100], yerr=[[100 * (1 - lo9)], [0]], fmt="none", ecolor="black", capsize=3, lw=1)
-    ax.set_xticks(ms)
-    ax.set_xlabel("forward multiplier (calls per 45.5 cm cell)")
-    ax.set_ylabel("reached the goal (%)")
-    ax.set_ylim(0, 105)
-    ax.set_title("Fig. 6 predicted by the twin (bars: 95 % exact binomial intervals)")
-    ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    Path(path).write_bytes(fig6_prediction(pred).png())

@@ -30,6 +30,13 @@ FIGURES = {
     "twin": (figures.twin, lambda r: r.twin is not None,
              "The MuJoCo twin (`gridwalk twin`): where randomised trials end around the goal cell and what "
              "one gait call does."),
+    "calibration": (lambda r: figures.calibration_fit(r.calibration["fit"]), lambda r: "fit" in r.calibration,
+                    "The twin fitted to the calibration (`gridwalk calibrate twin --report RUN_DIR/calibration`): "
+                    "each per-call figure measured on the floor, with its tolerance, beside the fitted twin's."),
+    "fig6": (lambda r: figures.fig6_prediction(r.calibration["fig6"]), lambda r: "fig6" in r.calibration,
+             "The paper's Fig. 6 as the fitted twin predicts it: per forward multiplier, the share of simulated "
+             "runs on the paper's route that reach the goal, by the twin alone and by the measured figures with "
+             "the twin's spread, beside the paper's result (only 9 reached in all 5 runs)."),
     "trials": (figures.trials, lambda r: r.trials_summary is not None,
                "Real trials (`gridwalk report RUN_DIR --trials FILE.csv`, kept in report/trials.csv): success "
                "peaks where the robot neither falls short nor overshoots, so each multiplier gets its own exact "

@@ -126,6 +126,10 @@ class Canvas:
         oy = {"l": mh, "a": mh, "m": mh / 2, "r": 0, "d": 0}[anchor[0]]
         self.im.paste(rgb(colour), (round(pos[0] - ox), round(pos[1] - oy)), mask)
 
+    def width(self, s: str, size: float, bold: bool = False) -> float:
+        """Pixels (of the drawing) of the widest line of s."""
+        return max(self.draw.textlength(line, font=font(size, bold)) for line in s.split("\n"))
+
     def title(self, text: str, sub: str | None = None) -> None:
         self.text(0.1, self.height_in - 0.12, text, size=12.5, bold=True)
         if sub:
@@ -140,7 +144,7 @@ class Canvas:
         (text only) or a marker name (see `marker`), from
         (x_in, y_in) down, `columns` per row; returns the y (in) below the last row."""
         sample = 0.32
-        widths = [self.draw.textlength(e[2], font=font(size)) / (DPI * SS) for e in entries]
+        widths = [self.width(e[2], size) / (DPI * SS) for e in entries]
         cols = [col_in or (max(widths[k::columns], default=0) + sample + 0.35) for k in range(columns)]
         for i, e in enumerate(entries):
             x = x_in + sum(cols[: i % columns])
@@ -329,8 +333,7 @@ class Panel:
 
     def legend(self, entries: list[tuple], where: str = "lower right", size: float = 9) -> None:
         """A legend inside the panel, in one of its corners (or "center right")."""
-        f = font(size)
-        widths = [self.draw.textlength(e[2], font=f) for e in entries]
+        widths = [self.c.width(e[2], size) for e in entries]
         w_in = (max(widths, default=0) / (DPI * SS)) + 0.32 + 0.08
         h_in = 0.24 * len(entries)
         left, bottom, width, height = self.box_in

@@ -130,6 +130,44 @@ def load(run_dir: str | Path, trials: str | Path | None = None, cell_cm: float |
             data = _json(p, str(p))
             if data is not None:
                 run.calibration[p.stem] = data
+        _check_calibration(run.calibration, cal)
         for p in sorted(cal.glob("*.png")):
-            run.pictures.append((f"Calibration: {p.stem.replace('_', ' ')} (gridwalk calibrate)", p))
+            if p.stem not in DRAWN_CALIBRATION or p.stem not in run.calibration:  # the report redraws those
+                run.pictures.append((f"Calibration: {p.stem.replace('_', ' ')} (gridwalk calibrate)", p))
     return run
+
+
+# calibration/<stem>.json of `gridwalk calibrate twin --report RUN_DIR/calibration` that the report draws itself
+DRAWN_CALIBRATION = ("fit", "fig6")
+
+
+def _check_calibration(cal: dict[str, dict], folder: Path) -> None:
+    """The parts of fit.json and fig6.json the report reads, checked so that a damaged file is a one-line error."""
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    fit = cal.get("fit")
+    if fit is not None:
+        figs, params = fit.get("figures"), fit.get("parameters", {})
+        ok = (isinstance(figs, dict) and all(isinstance(v, dict) and number(v.get("measured"))
+                                             and number(v.get("twin")) for v in figs.values())
+              and isinstance(params, dict) and all(isinstance(p, dict) and number(p.get("value"))
+                                                   and number(p.get("was")) for p in params.values()))
+        if not ok:
+            raise UserError(f"{folder / 'fit.json'}: not a fit of `gridwalk calibrate twin` (figures with measured "
+                            "and twin numbers, parameters with value and was)")
+    pred = cal.get("fig6")
+    if pred is not None:
+        rows = pred.get("multipliers")
+
+        def model_ok(r) -> bool:
+            iv = r.get("interval")
+            return (isinstance(r, dict) and number(r.get("rate")) and isinstance(iv, list) and len(iv) == 2
+                    and all(map(number, iv)) and isinstance(r.get("reached"), int) and isinstance(r.get("trials"), int))
+
+        ok = (number(pred.get("trials")) and isinstance(rows, list) and rows
+              and all(isinstance(r, dict) and isinstance(r.get("multiplier"), int) and "twin" in r
+                      and all(model_ok(r[m]) for m in ("twin", "measured") if m in r) for r in rows))
+        if not ok:
+            raise UserError(f"{folder / 'fig6.json'}: not a Fig. 6 prediction of `gridwalk calibrate twin` "
+                            "(trials, multipliers with rate, interval, reached and trials per model)")

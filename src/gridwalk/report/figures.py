@@ -571,31 +571,46 @@ def twin(run: RunFolder) -> Canvas | None:
 
 # ------------------------------------------------------------------------------------------------ trials
 
+def _success_chart(c: Canvas, box, series, xs_all, level: float = 0.95) -> "object":
+    """Share of trials reaching the goal per forward multiplier: one bar per series side by side, whiskers of
+    the exact interval and "reached/trials" above each bar. series: (label, colour, rows[, edges]) with rows
+    {multiplier: (rate, lo, hi, reached, trials)}; edges {multiplier: colour} outlines chosen bars."""
+    ax = c.panel(*box, (min(xs_all) - 0.7, max(xs_all) + 0.7), (0.0, 1.15))
+    ax.frame(xlabel="forward multiplier (forward-creep calls per cell)", ylabel="share of trials reaching the goal",
+             xticks=xs_all, yticks=[0, 0.2, 0.4, 0.6, 0.8, 1.0], grid="y")
+    n = len(series)
+    w = 0.65 if n == 1 else 0.8 / n
+    for i, (label, colour, rows, *edges) in enumerate(series):
+        edge = edges[0] if edges else {}
+        ms = sorted(rows)
+        xs = [m + (i - (n - 1) / 2) * w for m in ms]
+        rate = np.array([rows[m][0] for m in ms])
+        lo = np.array([rows[m][1] for m in ms])
+        hi = np.array([rows[m][2] for m in ms])
+        cols = [colour(m) if callable(colour) else colour for m in ms]
+        _bars(ax, xs, rate, cols, w, rate - lo, hi - rate, edges=[edge.get(m) for m in ms])
+        for x, m in zip(xs, ms):
+            ax.text(x, 1.04, f"{rows[m][3]}/{rows[m][4]}", size=8.5 if n == 1 else 7.5, anchor="md")
+    return ax
+
+
 def trials(run: RunFolder) -> Canvas:
     """Real trials in the paper's form (Fig. 6): success per forward multiplier with exact 95 % intervals, the
     distance model's prediction and the recommended multiplier (gridwalk.calibrate.trials.summarise)."""
     s = run.trials_summary
-    rows = s["multipliers"]
     W, B, H, top = 10.0, 0.75, 3.3, 1.05
     c = Canvas(W, B + H + top)
     c.title("Trials on the floor: how often each forward multiplier reached the goal (the paper's Fig. 6)",
             f"bars: share of trials that reached the goal; whiskers: exact {100 * s['level']:.0f} % binomial "
             f"interval; {s['cell_cm']:g} cm cells")
-    m = np.array([r["multiplier"] for r in rows])
-    rate = np.array([r["rate"] for r in rows])
-    lo = np.array([r["interval"][0] for r in rows])
-    hi = np.array([r["interval"][1] for r in rows])
+    rows = {r["multiplier"]: (r["rate"], r["interval"][0], r["interval"][1], r["reached"], r["trials"])
+            for r in s["multipliers"]}
     best = s["recommended"]
     d = s.get("distance_model")
     xs = sorted(int(k) for k in d["success"]) if d else []
-    m_all = sorted(set(m.tolist()) | set(xs))
-    ax = c.panel(0.85, B, W - 0.85 - 2.6, H, (min(m_all) - 0.7, max(m_all) + 0.7), (0.0, 1.15))
-    ax.frame(xlabel="forward multiplier (forward-creep calls per cell)", ylabel="share of trials reaching the goal",
-             xticks=m_all, yticks=[0, 0.2, 0.4, 0.6, 0.8, 1.0], grid="y")
-    _bars(ax, m, rate, [GREEN if x == best else SKY for x in m], 0.65, rate - lo, hi - rate,
-          edges=[BLACK if x == best else None for x in m])
-    for x, r in zip(m, rows):
-        ax.text(x, 1.04, f"{r['reached']}/{r['trials']}", size=8.5, anchor="md")
+    ax = _success_chart(c, (0.85, B, W - 0.85 - 2.6, H),
+                        [("observed", lambda m: GREEN if m == best else SKY, rows, {best: BLACK})],
+                        sorted(set(rows) | set(xs)))
     legend = [("patch", SKY, "observed share reached"), ("line", BLACK, f"{100 * s['level']:.0f} % interval")]
     if d:
         ys = [d["success"][str(k)] for k in xs]
@@ -606,4 +621,73 @@ def trials(run: RunFolder) -> Canvas:
         legend.append(("none", "#ffffff", "  P(error < half a cell)"))
     below = c.legend(W - 2.5, B + H, legend, size=8.5)
     c.text(W - 2.5, below - 0.2, f"recommended: {best}\n(the highest lower\nend of its interval)", size=9)
+    return c
+
+
+# ------------------------------------------------------------------------------------------------ calibration
+
+def fig6_prediction(pred: dict) -> Canvas:
+    """The paper's Fig. 6 as `gridwalk calibrate twin` predicts it (gridwalk.calibrate.fig6.predict): per
+    multiplier, the share of simulated runs reaching the goal by each model, beside the paper's result."""
+    from gridwalk.calibrate.trials import clopper_pearson
+
+    W, B, H, top = 10.0, 0.75, 3.3, 1.05
+    c = Canvas(W, B + H + top)
+    who = ("runs of the calibrated robot, put down by hand each time" if pred.get("vary") == "start"
+           else "randomised robots built from the same parts")
+    c.title("Fig. 6 predicted by the fitted twin: how often each forward multiplier reaches the goal",
+            f"{pred['trials']} {who}; {pred.get('mode', 'paper')} motion on the paper's route, "
+            f"{float(pred.get('cell_mm', 455)) / 10:g} cm cells\nbars: share of runs reaching the goal; "
+            "whiskers: exact 95 % binomial interval")
+    labels = {"twin": ("twin as fitted", BLUE), "measured": ("measured per-call figures,\nthe twin's spread", ORANGE)}
+    series = []
+    for model, (label, colour) in labels.items():
+        rows = {r["multiplier"]: (r[model]["rate"], *r[model]["interval"], r[model]["reached"], r[model]["trials"])
+                for r in pred["multipliers"] if model in r}
+        if rows:
+            series.append((label, colour, rows))
+    lo9, hi9 = clopper_pearson(5, 5)
+    series.append(("the paper: 9 reached 5 of 5\n(no rates given for 5-8, 10)", GREEN, {9: (1.0, lo9, hi9, 5, 5)}))
+    ms = sorted({r["multiplier"] for r in pred["multipliers"]} | {9})
+    _success_chart(c, (0.85, B, W - 0.85 - 2.6, H), series, ms)
+    c.legend(W - 2.5, B + H, [("patch", col, label) for label, col, _ in series], size=8.5, row_in=0.42)
+    return c
+
+
+FIT_LABELS = {"forward_mm": ("forward", "mm per call"), "lateral_mm": ("sideways drift", "mm per call"),
+              "left_deg": ("turn left", "° per call"), "right_deg": ("turn right", "° per call")}
+
+
+def calibration_fit(fit: dict) -> Canvas:
+    """What `gridwalk calibrate twin` fitted (its fit.json): each per-call figure measured on the floor (with
+    its tolerance) beside the fitted twin's, one panel per unit."""
+    figs = {k: v for k, v in (fit.get("figures") or {}).items() if k in FIT_LABELS}
+    W, B, H, top = 10.0, 0.95, 2.8, 1.05
+    c = Canvas(W, B + H + top)
+    params = fit.get("parameters") or {}
+    c.title("Calibration: the per-call figures measured on the floor, and the twin fitted to them",
+            "fitted: " + (", ".join(f"{n} {float(p['was']):.3g} → {float(p['value']):.3g}" for n, p in params.items())
+                          or "nothing") + f"; {fit.get('evaluations', '?')} twin evaluations")
+    units = [("mm per call", [k for k in figs if FIT_LABELS[k][1] == "mm per call"]),
+             ("° per call", [k for k in figs if FIT_LABELS[k][1] == "° per call"])]
+    units = [(u, ks) for u, ks in units if ks]
+    x, gap = 0.95, 1.1
+    w = (W - x - 2.4 - gap * (len(units) - 1)) / max(1, len(units))
+    for u, ks in units:
+        meas = np.array([float(figs[k]["measured"]) for k in ks])
+        tol = np.array([float(figs[k].get("tolerance") or 0.0) for k in ks])
+        twin_v = np.array([float(figs[k]["twin"]) for k in ks])
+        lo = min(0.0, float(min((meas - tol).min(), twin_v.min())))
+        hi = max(0.0, float(max((meas + tol).max(), twin_v.max())))
+        ax = c.panel(x, B, w, H, (-0.6, len(ks) - 0.4), _margin(lo, hi, 0.08))
+        ax.frame(ylabel=u, xticks=range(len(ks)), grid="y",
+                 xticklabels=[FIT_LABELS[k][0] + ("" if figs[k].get("reached", True) else "\n(not reached)")
+                              for k in ks])
+        idx = np.arange(len(ks), dtype=float)
+        _bars(ax, idx - 0.2, meas, [ORANGE] * len(ks), 0.38, tol, tol)
+        _bars(ax, idx + 0.2, twin_v, [BLUE] * len(ks), 0.38)
+        ax.line([-0.6, len(ks) - 0.4], [0, 0], BLACK, 0.8)
+        x += w + gap
+    c.legend(W - 2.25, B + H, [("patch", ORANGE, "measured on the floor"), ("line", BLACK, "± its tolerance"),
+                               ("patch", BLUE, "the fitted twin")], size=8.5)
     return c

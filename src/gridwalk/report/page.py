@@ -208,6 +208,10 @@ def _next_steps(run: RunFolder) -> str:
         todo.append(f"<code>gridwalk firmware sim {folder}</code> runs that firmware in simavr")
     if run.twin is None:
         todo.append(f"<code>gridwalk twin {folder}</code> walks the plan in the MuJoCo twin")
+    if run.kind == "calibration" and "fit" not in run.calibration:
+        todo.append("after <code>gridwalk calibrate fit ... --out CALIBRATED.toml</code>, <code>gridwalk calibrate "
+                    f"twin --profile CALIBRATED.toml --out FITTED.toml --report {folder}/calibration</code> fits "
+                    "the twin to what you measured and predicts the paper's Fig. 6")
     if not todo:
         return ""
     items = "".join(f"<li>{t}, then <code>gridwalk report {folder}</code> adds it here</li>" for t in todo)
@@ -271,6 +275,29 @@ def _calibration(run: RunFolder) -> str:
             f"</p><ol>{items}</ol>")
 
 
+def _twin_fit(run: RunFolder) -> str:
+    """The twin fitted to the calibration (calibration/fit.json of `gridwalk calibrate twin`)."""
+    fit = run.calibration.get("fit")
+    if not fit:
+        return ""
+    rows = "".join(
+        f"<tr><td>{esc(n)}</td><td>{float(p['was']):.4g}</td><td>{float(p['value']):.4g}"
+        + (f" ± {float(p['stderr']):.2g}" if isinstance(p.get("stderr"), (int, float)) else "")
+        + f"</td><td>{esc(' .. '.join(f'{float(v):g}' for v in p.get('range', [])))}"
+        + (" (at a bound)" if p.get("at_bound") else "") + "</td></tr>"
+        for n, p in fit["parameters"].items())
+    figs = "".join(
+        f"<tr><td>{esc(k.replace('_', ' '))}</td><td>{float(v['measured']):.2f}"
+        + (f" ± {float(v['tolerance']):.2g}" if isinstance(v.get("tolerance"), (int, float)) else "")
+        + f"</td><td>{float(v['twin']):.2f}</td><td>{'yes' if v.get('reached', True) else '<b>no</b>'}</td></tr>"
+        for k, v in fit["figures"].items())
+    return ("<h2>Twin fitted to the calibration</h2>"
+            '<div class="scroll"><table id="twin-fit"><tr><th>parameter</th><th>was</th><th>fitted</th>'
+            f"<th>plausible range</th></tr>{rows}</table></div>"
+            '<div class="scroll"><table id="fit-figures"><tr><th>per call</th><th>measured</th><th>fitted twin</th>'
+            f"<th>within tolerance</th></tr>{figs}</table></div>")
+
+
 def render(run: RunFolder, drawn, others) -> str:
     """drawn: (file, name, png bytes, caption) of the report's figures; others: (title, png bytes)."""
     plan = run.plan
@@ -321,6 +348,7 @@ def render(run: RunFolder, drawn, others) -> str:
 {learning}
 {f"<h2>Firmware</h2>{fw}" if fw else ""}
 {_twin(run)}
+{_twin_fit(run)}
 <h2>Config</h2>
 {_config_table(run)}
 {_next_steps(run)}
