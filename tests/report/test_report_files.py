@@ -5,7 +5,6 @@ import base64
 import csv
 import json
 import os
-import re
 import subprocess
 import sys
 from html.parser import HTMLParser

@@ -106,7 +106,8 @@ class Canvas:
     def text(self, x: float, y: float, s: str, size: float = 10, bold: bool = False, colour: str = BLACK,
              anchor: str = "la", rotate: bool = False, spacing: float = 1.25, inches: bool = True) -> None:
         """Text at (x, y) (inches, or pixels with inches=False). anchor is Pillow's: l/m/r then a (top), m or d
-        (bottom); rotate: read from the bottom up, as a y axis label."""
+        (bottom). rotate: read from the bottom up, as a y axis label, centred on y; anchor "md" puts the text's
+        bottom (now its right side) at x, "ma" its top (now its left side)."""
         pos = self.px(x, y) if inches else (x, y)
         f = font(size, bold)
         gap = round(f.size * (spacing - 1.0)) + 1
@@ -120,10 +121,10 @@ class Canvas:
         w, h = math.ceil(box[2]) + 2, math.ceil(box[3]) + 2
         mask = Image.new("L", (w, h), 0)
         ImageDraw.Draw(mask).multiline_text((0, 0), s, font=f, fill=255, anchor="la", spacing=gap, align="center")
-        mask = mask.rotate(90, expand=True)  # now w x h is h x w; anchor: first letter vertical, second horizontal
+        mask = mask.rotate(90, expand=True)
         mw, mh = mask.size
-        ox = {"l": 0, "a": 0, "m": mw / 2, "r": mw, "d": mw}[anchor[1]]
-        oy = {"l": mh, "a": mh, "m": mh / 2, "r": 0, "d": 0}[anchor[0]]
+        ox = {"a": 0, "m": mw / 2, "d": mw}[anchor[1]]
+        oy = mh / 2
         self.im.paste(rgb(colour), (round(pos[0] - ox), round(pos[1] - oy)), mask)
 
     def width(self, s: str, size: float, bold: bool = False) -> float:
@@ -140,9 +141,9 @@ class Canvas:
 
     def legend(self, x_in: float, y_in: float, entries: list[tuple], columns: int = 1, size: float = 9,
                col_in: float | None = None, row_in: float = 0.24) -> float:
-        """Entries (kind, colour, label[, edge[, direction]]) with kind "line", "dash", "thin", "patch", "none"
-        (text only) or a marker name (see `marker`), from
-        (x_in, y_in) down, `columns` per row; returns the y (in) below the last row."""
+        """A legend from (x_in, y_in) down, `columns` entries per row; returns the y (in) below its last row.
+        Entries: (kind, colour, label[, edge[, direction]]), kind "line", "thin", "dash", "patch", "none" (the
+        label only) or a marker name (see `marker`)."""
         sample = 0.32
         widths = [self.width(e[2], size) / (DPI * SS) for e in entries]
         cols = [col_in or (max(widths[k::columns], default=0) + sample + 0.35) for k in range(columns)]

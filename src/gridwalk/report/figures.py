@@ -26,6 +26,7 @@ LABEL_MAX_CELLS = 40  # a coordinate label on every route cell up to this route 
 TEXT_MAX_STEPS = 40  # call counts written on the timeline bars up to this many plan steps
 # Action ids 0 Left, 1 Down, 2 Right, 3 Up as (dx, dy) in Table I coordinates (y up)
 ACTION_DXY = np.array([[-1, 0], [0, -1], [1, 0], [0, 1]], dtype=float)
+SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 HEADING_DXY = {"Left": (-1.0, 0.0), "Down": (0.0, -1.0), "Right": (1.0, 0.0), "Up": (0.0, 1.0)}
 
 
@@ -177,11 +178,17 @@ def _colour_bar(c: Canvas, box, lo, hi, log, label) -> None:
     t = np.linspace(1.0, 0.0, 256)[:, None]
     bar.image(np.repeat(colour_map(t), 2, axis=1))
     if log:
-        decades = range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
-        vals = [m * 10.0 ** e for e in decades for m in (1, 2, 5) if lo <= m * 10.0 ** e <= hi]
-        vals = [v for v in vals if math.log10(v) % 1 == 0] if len(vals) > 6 else vals
+        decades = list(range(math.ceil(math.log10(lo) - 1e-9), math.floor(math.log10(hi) + 1e-9) + 1))
+        if len(decades) >= 2:  # powers of ten, every k-th so that at most 6 are written
+            k = math.ceil(len(decades) / 6)
+            exps = decades[::-1][::k][::-1]
+            vals = [10.0 ** e for e in exps]
+            labels = ["1" if e == 0 else f"10{str(e).translate(SUPERSCRIPT)}" for e in exps]
+        else:
+            vals = [m * 10.0 ** e for e in range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
+                    for m in (1, 2, 5) if lo <= m * 10.0 ** e <= hi]
+            labels = [f"{v:g}" for v in vals]
         pos = [math.log(v / lo) / math.log(hi / lo) for v in vals]
-        labels = [f"{v:g}" for v in vals]
     else:
         vals = nice_ticks(lo, hi, most=6)
         pos = [(v - lo) / (hi - lo) for v in vals]
@@ -208,7 +215,7 @@ def grid(run: RunFolder) -> Canvas:
     pw, ph = side * n_cols / big, side * n_rows / big
     turns = _turn_points(run)
     numbered = len(turns) <= 9 and big <= 16
-    L, gap, top = 0.75, 1.75, 1.0
+    L, gap, top = 0.75, 1.75 + (0.25 if big > 100 else 0.0), 1.0  # 4-digit tick labels need the room
     B = 1.2 + (0.17 * ((len(turns) + 1) // 2) if numbered else 0.0)
     c = Canvas(L + 2 * side + gap + 0.3, B + side + top)
     y0 = B + (side - ph) / 2
