@@ -153,6 +153,20 @@ def test_robot_trim_writes_the_profile_and_its_firmware_stands_trimmed(neutral, 
         assert main(["robot", "trim", "--port", vr.port, "--profile", "new.toml", "--out", "bad.toml"]) == 2
         assert "other robot tables" in capsys.readouterr().err
         assert not Path("bad.toml").exists()
+        # the line mode's jog through `robot do` too (its answer ends the command)
+        assert main(["robot", "do", "j RR.alpha 1", "--port", vr.port, "--timeout", "5"]) == 0
+        assert capsys.readouterr().out.startswith("jog RR.alpha +1.0: offsets")
+        from gridwalk.link.client import Link  # a STOP frame cancels the jog as the line's `stop` does
+        from gridwalk.link.proto import State, T
+
+        link = Link(vr.port, ack_timeout=0.5)
+        try:
+            link.connect()
+            link.request(T.STOP)
+            link.pump(0.3)
+            assert link.status().state != State.MOVING
+        finally:
+            link.close()
     finally:
         vr.stop()
     log = (tmp_path / "vr" / "serial.log").read_bytes().decode("ascii", "replace")
@@ -275,8 +289,8 @@ def test_jog_limits_on_the_host(tmp_path):
 
 
 def test_robot_trim_at_a_terminal(neutral, tmp_path):
-    """The interactive form on a real terminal (a pty): prompts, + / - steps, a refusal that does not end the
-    session, quit writes nothing (exit 1) and takes the robot back to neutral; then accept writes."""
+    """The interactive form on a real terminal (a pty): prompts, + / - steps and arrow keys, a refusal that does
+    not end the session, quit writes nothing (exit 1) and takes the robot back to neutral; then accept writes."""
     import os
     import pty
     import select
@@ -303,7 +317,7 @@ def test_robot_trim_at_a_terminal(neutral, tmp_path):
             n = text.count(b"] > ")
             read_until(lambda: text.count(b"] > ") > n, 15.0)  # the next prompt
             assert text.count(b"] > ") > n, text.decode("utf-8", "replace")
-            os.write(fd, (k + "\n").encode())
+            os.write(fd, (k if k.startswith("\x1b") else k + "\n").encode())  # an arrow key acts at once
         read_until(lambda: False, 3.0)  # to the end
         _, status = os.waitpid(pid, 0)
         os.close(fd)
@@ -311,12 +325,35 @@ def test_robot_trim_at_a_terminal(neutral, tmp_path):
 
     vr = _vr(neutral, tmp_path / "vr")
     try:
-        code, text = session(["RF.beta", "+", "++", "-", "30", "quit"], tmp_path / "q.toml")
-        assert code == 1 and "[RF.beta +3.0] > " in text and "[RF.beta +2.0] > " in text
-        assert "refused: RF.beta +30.0: the trim would be +30.0 deg" in text and "nothing written" in text
+        up, down, right = "\x1b[A", "\x1b[B", "\x1b[C"
+        code, text = session(["RF.beta", "+", up, "++", down, "30", right, "quit"], tmp_path / "q.toml")
+        assert code == 1 and all(f"[RF.beta {v}] > " in text for v in ("+1.0", "+2.0", "+4.0", "+3.0"))
+        assert "refused: RF.beta +30.0: the trim would be +30.0 deg" in text and "[RF.gamma 0.0] > " in text
+        assert "nothing written" in text
         assert not (tmp_path / "q.toml").exists()
-        code, text = session(["#7", "-", "accept"], tmp_path / "a.toml")
+        code, text = session(["#8\x7f7", down, "accept"], tmp_path / "a.toml")  # a typo taken back
         assert code == 0 and "wrote " in text
     finally:
         vr.stop()
     assert load_profile(tmp_path / "a.toml").servos.trim_deg[7] == -1.0
+
+
+def test_jog_drives_the_servo_on_its_profile_channel(tmp_path):
+    """Joint j = 3 * leg + joint is named by the profile and drives the PCA9685 output the profile maps it to:
+    with the channels wired in reverse, jogging LF.alpha (joint 0) moves output 11 and nothing else."""
+    from gridwalk.robot.profile import profile_toml, set_value
+
+    from linkhelpers import _require_toolchain
+
+    _require_toolchain()
+    doc = set_value(tomllib.loads(Path(DEFAULT_PROFILE).read_text()), "servos.channel", list(range(11, -1, -1)))
+    (tmp_path / "rev.toml").write_text(profile_toml(doc))
+    assert main(["calibrate", "neutral", "--profile", str(tmp_path / "rev.toml"), "--out", str(tmp_path / "run")]) == 0
+    s = _sim(tmp_path / "run" / "firmware" / "gridwalk.elf", tmp_path / "sim", ["2000:j LF.alpha 3.5"], 2500)
+    assert _lines(s, "jog") == ["jog LF.alpha +3.5: offsets +3.5" + " 0.0" * 11]
+    raw: dict[int, list[int]] = {}
+    with open(s["trace"]) as fh:
+        for r in csv.DictReader(fh):
+            raw.setdefault(int(r["channel"]), []).append(int(r["counts"]))
+    assert raw[11][-1] == NEUTRAL[0] + 9
+    assert all(v[-1] == NEUTRAL[11 - ch] for ch, v in raw.items() if ch != 11)
