@@ -9,7 +9,11 @@ Prints:
    foot timing a `fast` set may use): s per call, longest leg, static margin, yaw per call in the default and the
    fitted twin, the heading after a 3-call turn between two forward calls, the spread over `--trials`
    randomised robots (all physical [twin] values drawn; and with the fitted values held), s per 90 deg;
-3. the time-step check of the chosen candidate.
+3. the time-step check of the chosen candidate;
+4. a 90 deg turn (3 calls between two forward calls) on `--trials` randomised robots, fitted values held
+   (the standard turn's 6 calls for scale);
+5. three trimmed robots (residual zero errors sigma 0.75 deg drawn once each) on floors of friction 0.4 ... 1.0;
+6. the turn's lift (20, 17, 15 mm) against untrimmed robots: how many drag a carried foot on the floor.
 "Fitted twin": `--fitted P3.toml` (`gridwalk calibrate twin`'s output), else the values that command gives from
 the paper's figures (servo_kp_nm_per_rad 1.6956, pwm_clock_error -0.0026884; /work/fast/NOTES.md).
 """
@@ -33,6 +37,12 @@ CANDIDATES = {
     "  + foot sub-moves 20, hold 20": {**CHOSEN, "foot_sub_move_ms": 20, "touchdown_hold_ms": 20},
     "  + foot sub-moves 20, body 160": {**CHOSEN, "foot_sub_move_ms": 20, "turn_body_move_ms": 160},
     "  + foot sub-moves 20, body 120": {**CHOSEN, "foot_sub_move_ms": 20, "turn_body_move_ms": 120},
+    "  + foot sub-moves 20, lift 17": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 17.0},
+    "  + foot sub-moves 20, lift 17, hold 20": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 17.0,
+                                                "touchdown_hold_ms": 20},
+    "  + foot sub-moves 20, lift 15": {**CHOSEN, "foot_sub_move_ms": 20, "turn_lift_mm": 15.0},
+    "  + foot sub-moves 20, margin 14": {**CHOSEN, "foot_sub_move_ms": 20, "turn_margin_mm": 14.0},
+    "  + foot sub-moves 20, margin 16": {**CHOSEN, "foot_sub_move_ms": 20, "turn_margin_mm": 16.0},
     "split 27, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 27.0, "foot_sub_move_ms": 20},
     "split 30, body 200, lift 20, sub 20": {**CHOSEN, "turn_angle_deg": 30.0, "foot_sub_move_ms": 20},
 }
@@ -111,6 +121,124 @@ def block_heading(profile, overrides, prim="turn_left", k=3) -> float:
     return sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg
 
 
+def _block_trial(args):
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import sample_trial
+
+    profile, twin, seq, fixed, prim, k = args
+    t, zero, _ = sample_trial(profile, twin, np.random.default_rng(seq), fixed)
+    cmd = python_commands(profile, [{"primitive": "forward", "count": 1}, {"primitive": prim, "count": k},
+                                    {"primitive": "forward", "count": 1}])
+    tr = simulate(profile, t, cmd, zero_deg=zero)
+    calls = metrics.per_call(tr, cmd.calls)
+    if tr.fell_at is not None or len(calls) < k + 2:
+        return None
+    return sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg
+
+
+def block_trials(profile, fitted: dict, n: int, seed: int, jobs: int, prim="turn_left", k=3) -> np.ndarray:
+    """The heading change of a k-call turn between two forward calls (as block_heading) on n randomised robots
+    drawn as `run_trials` draws them (seed, spawned sequences) with the fitted values held; NaN for a fall."""
+    from gridwalk.sim.trials import twin_of
+
+    twin = twin_of(profile, fitted)
+    tasks = [(profile, twin, s, tuple(fitted), prim, k) for s in np.random.SeedSequence(seed).spawn(n)]
+    if jobs > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(jobs) as pool:
+            out = pool.map(_block_trial, tasks)
+    else:
+        out = [_block_trial(t) for t in tasks]
+    return np.array([np.nan if v is None else v for v in out])
+
+
+def turn_blocks(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
+    p = variant(profile, **CANDIDATES["  + foot sub-moves 20 ms"])
+    print(f"\n4. a 90 deg turn (3 calls between two forward calls) on {trials} randomised robots, fitted values held "
+          f"(chosen split turn, foot sub-moves 20 ms; standard: 6 calls, for scale):")
+    for what, q, prim, k in [("split", p, "turn_left", 3), ("split", p, "turn_right", 3),
+                             ("standard", profile, "turn_left", 6)]:
+        h = block_trials(q, fitted, trials, seed, jobs, prim, k)
+        ok = h[np.isfinite(h)]
+        print(f"   {what:<8} {prim:<10} x{k} {np.mean(ok):+6.1f} +- {np.std(ok):.1f} deg (min {np.min(ok):+.1f}, max {np.max(ok):+.1f}; "
+              f"|error| > 10 deg: {int((np.abs(np.abs(ok) - 90) > 10).sum())} of {len(ok)}; falls {int((~np.isfinite(h)).sum())})")
+
+
+def trimmed_robots(profile, fitted: dict, robots: int = 3, sigma: float = 0.75) -> None:
+    """One trimmed robot at a time (residual zero errors ~ N(0, sigma) drawn once, seeds 100, 101, ...), the
+    fitted values held, floor friction 0.4 ... 1.0: the heading change of a 90 deg turn (as block_heading)."""
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import twin_of
+
+    print(f"\n5. trimmed robots (zero errors sigma {sigma} deg drawn once each), fitted values held, friction "
+          f"0.4..1.0 in 7 steps: a 90 deg turn, mean (min..max) over the floors")
+    for name, kw, k in [("split", CANDIDATES["  + foot sub-moves 20 ms"], 3), ("standard", {}, 6)]:
+        p = variant(profile, **kw)
+        for robot in range(robots):
+            zero = np.random.default_rng(100 + robot).normal(0, sigma, 12)
+            cells = []
+            for prim in ("turn_left", "turn_right"):
+                hs = []
+                for mu in np.linspace(0.4, 1.0, 7):
+                    cmd = python_commands(p, [{"primitive": "forward", "count": 1}, {"primitive": prim, "count": k},
+                                              {"primitive": "forward", "count": 1}])
+                    tr = simulate(p, twin_of(p, {**fitted, "friction": float(mu)}), cmd, zero_deg=zero)
+                    calls = metrics.per_call(tr, cmd.calls)
+                    hs.append(sum(c.yaw_deg for c in calls[1:]) - calls[0].yaw_deg)
+                cells.append(f"{prim} x{k} {np.mean(hs):+6.1f} ({np.min(hs):+.1f}..{np.max(hs):+.1f})")
+            print(f"   {name:<8} robot {robot}: " + "   ".join(cells), flush=True)
+
+
+def _drag_trial(args):
+    """One randomised robot (all physical values drawn): its mean yaw per call (2nd and 3rd) and how many of its
+    carries ("move" sub-moves) had the carried foot touching the floor for at least two records."""
+    from gridwalk.sim import metrics
+    from gridwalk.sim.drivers import python_commands
+    from gridwalk.sim.runner import simulate
+    from gridwalk.sim.trials import sample_trial
+
+    profile, twin, seq = args
+    t, zero, _ = sample_trial(profile, twin, np.random.default_rng(seq))
+    cmd = python_commands(profile, [{"primitive": "turn_left", "count": 3}])
+    tr = simulate(profile, t, cmd, zero_deg=zero)
+    sch = metrics.schedule(profile, cmd.calls)
+    drags = 0
+    for m in range(len(sch.label)):
+        if sch.label[m].startswith("move") and sch.call[m] > 0:
+            leg = int(np.flatnonzero(sch.lifted[m])[0])
+            i0, i1 = metrics._at(tr, sch.t0_ms[m]), metrics._at(tr, sch.t1_ms[m])
+            drags += int(tr.foot_contact[i0 + 1:i1 + 1, leg].sum() >= 2)
+    calls = metrics.per_call(tr, cmd.calls)
+    return float(np.mean([c.yaw_deg for c in calls[1:]])), drags
+
+
+def lift_drag(profile, trials: int, jobs: int, seed: int) -> None:
+    from gridwalk.sim.trials import twin_of
+
+    print(f"\n6. turn lift against untrimmed robots ({trials} robots, all physical values drawn, zero errors sigma "
+          f"3 deg, seed {seed}): yaw per call, robots with a carried foot dragging on the floor")
+    for lift in (20.0, 17.0, 15.0):
+        p = variant(profile, **{**CANDIDATES["  + foot sub-moves 20 ms"], "turn_lift_mm": lift})
+        tasks = [(p, twin_of(p), s) for s in np.random.SeedSequence(seed).spawn(trials)]
+        if jobs > 1:
+            import multiprocessing as mp
+
+            with mp.get_context("fork").Pool(jobs) as pool:
+                out = pool.map(_drag_trial, tasks)
+        else:
+            out = [_drag_trial(t) for t in tasks]
+        yaw = np.array([o[0] for o in out])
+        dragging = np.array([o[1] for o in out]) > 0
+        print(f"   lift {lift:4.1f} mm: {yaw.mean():5.2f} +- {yaw.std():.2f} deg (min {yaw.min():.1f}); "
+              f"{int(dragging.sum())} of {trials} robots drag a foot (their yaw {yaw[dragging].mean() if dragging.any() else float('nan'):.1f}, "
+              f"the others {yaw[~dragging].mean():.1f})")
+
+
 def candidates(profile, fitted: dict, trials: int, jobs: int, seed: int) -> None:
     from gridwalk.robot.gaits import gait, nominal_motion
     from gridwalk.robot.kinematics import _ik
@@ -165,6 +293,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fitted", help="a profile written by `gridwalk calibrate twin` (default: the values above)")
+    ap.add_argument("--zero-sigma", type=float, help="servo zero errors of the randomised robots, deg (default: the "
+                    "profile's 3, untrimmed; 0.5-1 for trimmed robots)")
     ap.add_argument("--skip-collapse", action="store_true")
     args = ap.parse_args()
 
@@ -177,12 +307,17 @@ def main() -> int:
         fit = load_profile(args.fitted).twin
         base = profile.twin
         fitted = {k: getattr(fit, k) for k in TWIN_FIELDS if getattr(fit, k) != getattr(base, k)}
+    if args.zero_sigma is not None:
+        fitted["servo_zero_sigma_deg"] = args.zero_sigma
     print(f"fitted twin: {', '.join(f'{k} = {v:.6g}' for k, v in fitted.items())}")
     t0 = time.perf_counter()
     if not args.skip_collapse:
         collapse(profile)
     candidates(profile, fitted, args.trials, args.jobs, args.seed)
     dt_check(profile)
+    turn_blocks(profile, fitted, args.trials, args.jobs, args.seed)
+    trimmed_robots(profile, fitted)
+    lift_drag(profile, args.trials, args.jobs, args.seed)
     print(f"\n({time.perf_counter() - t0:.0f} s wall)")
     return 0
 

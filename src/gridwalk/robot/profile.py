@@ -42,6 +42,9 @@ N_LEGS = 4
 N_JOINTS = 12
 LEG_NAMES = ("left-front", "left-rear", "right-front", "right-rear")
 JOINT_NAMES = ("alpha", "beta", "gamma")
+LEG_SHORT = ("LF", "LR", "RF", "RR")
+# A servo's name in messages, the firmware's line mode and `gridwalk robot trim`: "LF.alpha" is joint 0.
+SERVO_NAMES = tuple(f"{leg}.{joint}" for leg in LEG_SHORT for joint in JOINT_NAMES)
 # Leg layout: front legs 0 and 2, left legs 0 and 1 (docs/interfaces.md).
 LEG_IS_FRONT = (True, False, True, False)
 LEG_IS_LEFT = (True, True, False, False)
@@ -267,6 +270,27 @@ class RobotProfile:
     def about(self, key: str) -> Provenance | None:
         """Source and plausible range of a value, by its TOML path ("pwm.oscillator_hz"); None if unstated."""
         return dict(self.provenance).get(key)
+
+    @property
+    def trim_range_deg(self) -> tuple[float, float] | None:
+        """The plausible range of every trim (`[servos] trim_deg`'s range), None if the profile states none."""
+        about = self.about("servos.trim_deg")
+        return about.range if about and about.range else None
+
+    def jog_bounds_tenths(self) -> tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]]:
+        """The line mode's one-servo jog, per joint in tenths of a degree from neutral + trim: (the jogs whose
+        trim + jog stays inside the trim range, refused outside; the jogs the servo limits allow, clamped to).
+        gw_profile.h carries both; `gridwalk robot trim` checks with the same numbers."""
+        s, rng, eps = self.servos, self.trim_range_deg, 1e-6
+        allowed, limits = [], []
+        for j in range(N_JOINTS):
+            t = s.trim_deg[j]
+            lo, hi = rng if rng else (-180.0, 180.0)
+            allowed.append((math.ceil(round((lo - t) * 10, 6) - eps), math.floor(round((hi - t) * 10, 6) + eps)))
+            rest = min(max(s.neutral_deg[j] + t, s.min_deg[j]), s.max_deg[j])
+            limits.append((-math.floor(round((rest - s.min_deg[j]) * 10, 6) + eps),
+                           math.floor(round((s.max_deg[j] - rest) * 10, 6) + eps)))
+        return tuple(allowed), tuple(limits)
 
     def with_trim(self, trim_deg) -> "RobotProfile":
         """The same robot with other per-servo trims (calibration tools, tests)."""
