@@ -83,3 +83,12 @@ def test_a_segmented_body_move_needs_whole_pieces():
     doc["gait"]["sets"]["fast"]["body_move_segments"] = 0
     with pytest.raises(UserError, match="body_move_segments"):
         parse_profile(doc, "bad")
+
+
+def test_calibration_plan_of_the_fast_set_says_which_set_to_fit():
+    """Its counts are estimates: the calibration run's instructions fit them into [gait.sets.fast]."""
+    from gridwalk.calibrate.runplan import calibration_plan
+
+    fit_line = calibration_plan(FAST)["calibration"]["measure"][-1]
+    assert fit_line.startswith("Then: gridwalk calibrate fit") and fit_line.endswith(" --gait-set fast")
+    assert "--gait-set" not in calibration_plan(P)["calibration"]["measure"][-1]

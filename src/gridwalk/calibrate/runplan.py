@@ -82,6 +82,12 @@ def calibration_steps(forward: int, turns: int, stand_calls: int) -> list[Motion
     ]
 
 
+def _set_flag(profile) -> str:
+    """The fit's --gait-set for a plan walked with another set than the profile's default ("" for that)."""
+    default = profile.gait_set_names[0] if profile.gait_set_names else profile.gait_set
+    return "" if profile.gait_set == default else f" --gait-set {profile.gait_set}"
+
+
 def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float = 5.0) -> dict:
     """plan.json of a calibration run (pure)."""
     from gridwalk.robot import gait_duration_s, plan_duration_s
@@ -111,7 +117,7 @@ def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float
             "turn_calls": turns,
             "stand_calls": stand_calls,
             "stand_seconds": round(stand_calls * stand_call_s, 3),
-            "measure": list(MEASURE),
+            "measure": list(MEASURE[:-1]) + [MEASURE[-1] + _set_flag(profile)],
         },
         "motion": motion,
         "motion_calls": totals,
