@@ -541,7 +541,8 @@ def twin(run: RunFolder) -> Canvas | None:
         for (ex, ey), ok in zip(ends, reached):
             ax.marker(ex, ey, "o" if ok else "x", 5.5 if ok else 6.5, GREEN if ok else VERMILION, GREEN, 0.0)
         ax.marker(0, 0, "*", 11, YELLOW, BLACK, 0.8)
-        why = {k: v for k, v in ((trials or {}).get("outcomes") or {}).items() if k != "reached_goal" and v}
+        outcomes = (trials or {}).get("outcomes") or ({str(tw.get("outcome")): 1} if not trials else {})
+        why = {k: v for k, v in outcomes.items() if k != "reached_goal" and v}
         missed = int((~reached).sum())
         legend += [("o", GREEN, f"reached the goal cell ({int(reached.sum())})", GREEN),
                    ("x", VERMILION, f"missed ({missed}" + (": " + ", ".join(
@@ -654,7 +655,7 @@ def fig6_prediction(pred: dict) -> Canvas:
         if rows:
             series.append((label, colour, rows))
     lo9, hi9 = clopper_pearson(5, 5)
-    series.append(("the paper: 9 reached 5 of 5\n(no rates given for 5-8, 10)", GREEN, {9: (1.0, lo9, hi9, 5, 5)}))
+    series.append(("the paper: 9 reached in 5 of 5\nruns (the others: fewer)", GREEN, {9: (1.0, lo9, hi9, 5, 5)}))
     ms = sorted({r["multiplier"] for r in pred["multipliers"]} | {9})
     _success_chart(c, (0.85, B, W - 0.85 - 2.6, H), series, ms)
     c.legend(W - 2.5, B + H, [("patch", col, label) for label, col, _ in series], size=8.5, row_in=0.42)
