@@ -158,6 +158,7 @@ class GaitParams:
     name: str = "standard"
     ik: str = "paper"  # which IK turns feet targets into servo angles: "paper" or "exact"
     turn_lean_mm: float | None = None  # lean of the turn gaits (None: lean_mm)
+    body_move_segments: int = 1  # forward/reverse body moves in this many eased pieces (1: one linear move)
     touchdown_hold_ms: int = 0  # after each "lower", hold the pose this long: the foot lands before the next lifts
     # Turn structure (gridwalk.robot.gaits._turn_left). None everywhere is the paper's turn as `standard` runs it
     # (and keeps a profile's summary, golden files and tables byte-identical).
@@ -673,6 +674,7 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         ik=r.choice("ik", IK_KINDS) if r.has("ik") else (base.ik if base is not None else ik),
         turn_lean_mm=turn_lean,
         touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
+        body_move_segments=get("body_move_segments", integer, lo=1, hi=10, default=1),
         turn_pre_rotate=optional("turn_pre_rotate", num, lo=0, hi=1),
         turn_margin_mm=optional("turn_margin_mm", num, lo=0, hi=60),
         turn_lift_mm=optional("turn_lift_mm", num, lo=0, lo_open=True),
