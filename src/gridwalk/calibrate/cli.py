@@ -107,12 +107,12 @@ def _cmd_fit(args) -> int:
     profile, gait_set = _gait_set(load_profile(prof_path), args.gait_set)
     m = fitmod.Measurements(args.forward_cm, args.forward_calls, args.left_deg, args.left_calls, args.right_deg,
                             args.right_calls, args.lateral_cm, args.resolution_cm, args.resolution_deg,
-                            args.date or "").checked()
+                            args.date or "", args.forward_yaw_deg).checked()
     if args.cell_cm is not None and not (math.isfinite(args.cell_cm) and args.cell_cm > 0):
         raise UserError(f"--cell-cm: {args.cell_cm!r} is not a positive number")
     cell_mm = profile.cell_size_mm if args.cell_cm is None else 10.0 * args.cell_cm
     actions, cells, heading = _route_of(args.plan)
-    f = fitmod.fit(m, cell_mm, actions, heading, cells)
+    f = fitmod.fit(m, cell_mm, actions, heading, cells, profile.gait.forward_yaw_correction_deg or 0.0)
     text = fitmod.calibrated_profile_text(read_text(prof_path, f"robot profile {prof_path}"), f, prof_path.name,
                                           gait_set)
     check_profile(parse_profile(tomllib.loads(text), str(out)))  # the copy must load as a robot profile
@@ -120,6 +120,9 @@ def _cmd_fit(args) -> int:
         print(line)
     fitmod.write_text_atomic(out, text)
     where = f"[gait.sets.{gait_set}]" if gait_set else "[calibration]"
+    if f.yaw_correction is not None:
+        where += f", forward_yaw_correction_deg {f.yaw_correction[1]:+g} in " + (
+            f"[gait.sets.{gait_set}]" if gait_set else "[gait]")
     print(f"wrote {out} (forward_multiplier {f.multiplier}, turn calls per 90 deg {f.turn_calls[0]} left / "
           f"{f.turn_calls[1]} right in {where}, measured per-call figures in [calibration]); use it with "
           f"gridwalk run ... --profile {out}" + (f" --gait-set {gait_set}" if gait_set else ""))
@@ -268,6 +271,9 @@ def register(subparsers) -> None:
     f.add_argument("--right-calls", type=int, required=True, help="number of right-turn calls measured")
     f.add_argument("--lateral-cm", type=float, default=0.0, help="sideways drift over the forward calls, cm "
                    "(+ = to the robot's left; default 0)")
+    f.add_argument("--forward-yaw-deg", type=float, default=None, help="heading change after the forward calls, "
+                   "deg (+ = left; two marks, as for the turns): the gait set gets a forward_yaw_correction_deg "
+                   "that turns each forward call back by it (default: not measured)")
     f.add_argument("--cell-cm", type=float, default=None, help="cell size of the floor, cm (default: the profile's)")
     f.add_argument("--resolution-cm", type=float, default=0.5, help="reading resolution of distances (default 0.5)")
     f.add_argument("--resolution-deg", type=float, default=2.0, help="reading resolution of angles (default 2)")

@@ -40,6 +40,7 @@ class Measurements:
     resolution_cm: float = 0.5  # how finely the distances were read (tape)
     resolution_deg: float = 2.0  # how finely the angles were read (protractor, marks)
     on: str = ""  # ISO date of the measurement (default today)
+    forward_yaw_deg: float | None = None  # heading change over the forward calls, + = left (None: not measured)
 
     def checked(self) -> "Measurements":
         """Refuses zero, negative, non-finite and fractional input, naming the flag."""
@@ -64,6 +65,11 @@ class Measurements:
         if abs(self.lateral_cm) >= self.forward_cm:
             raise UserError(f"--lateral-cm: {self.lateral_cm} drifts as far as the robot walked "
                             f"({self.forward_cm} cm): measure the forward distance along the start heading")
+        a = self.forward_yaw_deg
+        if a is not None and (isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
+                              or abs(a) >= 180):
+            raise UserError(f"--forward-yaw-deg: {a!r} is not a heading change in degrees (-180 < A < 180, "
+                            "+ = left)")
         if self.on and not re.fullmatch(r"\d{4}-\d{2}-\d{2}", self.on):
             raise UserError(f"--date: {self.on!r} is not a date YYYY-MM-DD")
         return self
@@ -86,6 +92,11 @@ class Fit:
     cell_residual_mm: float  # multiplier * travel per call - cell
     turn_residual_deg: tuple[float, float]  # calls * yaw per call - 90, (left, right)
     plan: dict  # end-point errors of a plan: {"route": names, "fixed": {...}, "diffused": {...}}
+    # The forward yaw cure (None: not measured): measured deg per call, the gait set's correction before and
+    # after (deg per call, + = left), and whether it had to be capped at YAW_CORRECTION_MAX_DEG.
+    yaw_per_call: float | None = None
+    yaw_correction: tuple[float, float] | None = None  # (before, after)
+    yaw_capped: bool = False
 
     def as_dict(self) -> dict:
         pc = self.per_call
@@ -99,11 +110,26 @@ class Fit:
             "residuals": {"per_cell_mm": self.cell_residual_mm,
                           "per_turn_deg": {"left": self.turn_residual_deg[0], "right": self.turn_residual_deg[1]},
                           "plan_end_point": self.plan},
+            **({} if self.yaw_per_call is None else {"forward_yaw": {
+                "deg_per_call": self.yaw_per_call, "correction_before_deg": self.yaw_correction[0],
+                "forward_yaw_correction_deg": self.yaw_correction[1], "capped": self.yaw_capped}}),
         }
 
 
-def fit(m: Measurements, cell_mm: float, route=PAPER_ROUTE, heading: str = "Down", cells=None) -> Fit:
-    """The whole call counts the measurements give, and what rounding leaves (pure)."""
+def yaw_correction(yaw_per_call: float, before: float) -> tuple[float, bool]:
+    """The gait set's new forward-yaw correction (deg per call): the one it was measured with, less the yaw it
+    still showed, capped at +-YAW_CORRECTION_MAX_DEG (a bigger yaw wants trimmed servos); and whether capped."""
+    from gridwalk.robot.profile import YAW_CORRECTION_MAX_DEG as cap
+
+    want = before - yaw_per_call
+    new = max(-cap, min(cap, want))
+    return round(new, 4) + 0.0, new != want
+
+
+def fit(m: Measurements, cell_mm: float, route=PAPER_ROUTE, heading: str = "Down", cells=None,
+        yaw_correction_deg: float = 0.0) -> Fit:
+    """The whole call counts the measurements give, and what rounding leaves (pure). `yaw_correction_deg`: the
+    forward-yaw correction of the gait set the run was walked with (what a measured forward yaw adds to)."""
     m = m.checked()
     if not (math.isfinite(cell_mm) and cell_mm > 0):
         raise UserError(f"--cell-cm: {cell_mm / 10!r} is not a positive number")
@@ -113,8 +139,14 @@ def fit(m: Measurements, cell_mm: float, route=PAPER_ROUTE, heading: str = "Down
     mult = whole_calls(per_cell)
     turns = (whole_calls(per_90[0]), whole_calls(per_90[1]))
     plan = plan_end_points(route, mult, turns, pc, cell_mm, heading, cells)
+    yaw = corr = None
+    capped = False
+    if m.forward_yaw_deg is not None:
+        yaw = m.forward_yaw_deg / m.forward_calls
+        after, capped = yaw_correction(yaw, yaw_correction_deg)
+        corr = (yaw_correction_deg, after)
     return Fit(m, pc, cell_mm, per_cell, mult, per_90, turns, mult * pc.forward_mm - cell_mm,
-               (turns[0] * pc.left_deg - 90.0, turns[1] * pc.right_deg - 90.0), plan)
+               (turns[0] * pc.left_deg - 90.0, turns[1] * pc.right_deg - 90.0), plan, yaw, corr, capped)
 
 
 def route_cells(route, start=(0, 0)) -> list[tuple[int, int]]:
@@ -157,6 +189,13 @@ def describe(f: Fit) -> list[str]:
     if pc.lateral_mm:
         lines.append(f"sideways drift: {pc.lateral_mm:+.2f} mm per forward call (+ = left); no call count "
                      "corrects it, so it stays in the end-point error")
+    if f.yaw_per_call is not None:
+        before, after = f.yaw_correction
+        lines.append(f"forward yaw: {f.yaw_per_call:+.3f} deg per call ({m.forward_calls} calls turned "
+                     f"{m.forward_yaw_deg:+g} deg, + = left) -> forward_yaw_correction_deg {after:+.3f} "
+                     f"(was {before:+.3f}): each forward call turns back by that much"
+                     + (" -- CAPPED: the robot yaws more than a correction should cure; trim its hip-roll "
+                        "servos (gridwalk robot trim) and measure again" if f.yaw_capped else ""))
     p = f.plan
     for counts in ("fixed", "diffused"):
         e = p[counts]
@@ -188,6 +227,17 @@ def count_values(f: Fit) -> dict:
     }
 
 
+def yaw_value(f: Fit) -> dict:
+    """The gait set's forward_yaw_correction_deg with its range and source."""
+    from gridwalk.robot.profile import YAW_CORRECTION_MAX_DEG as cap
+
+    before, after = f.yaw_correction
+    on = f.m.on or date.today().isoformat()
+    return {"value": after, "range": [-cap, cap], "source": (
+        f"gridwalk calibrate fit {on}: {before:+g} deg per call less the {f.yaw_per_call:+.3f} deg per forward "
+        f"call measured" + (f", capped at +-{cap:g}" if f.yaw_capped else ""))}
+
+
 def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "") -> str:
     """The new [calibration] table as TOML text, every value with its source (and the range its reading
     allows, for the measured ones). Keys of the old table this module does not write are kept. Measured with
@@ -217,6 +267,12 @@ def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "") -
             "value": _num(pc.lateral_mm),
             "range": [_num(10 * (m.lateral_cm - rc) / n_f), _num(10 * (m.lateral_cm + rc) / n_f)],
             "source": f"measured {on}: {m.lateral_cm:+g} cm sideways over {n_f} forward calls (+ = left)"},
+        **({} if m.forward_yaw_deg is None else {"forward_yaw_deg_per_call": {
+            "value": _num(m.forward_yaw_deg / n_f),
+            "range": [_num((m.forward_yaw_deg - rd) / n_f), _num((m.forward_yaw_deg + rd) / n_f)],
+            "source": f"measured {on}: {n_f} forward calls turned the heading {m.forward_yaw_deg:+g} deg "
+                      f"(+ = left, read to {rd:g} deg), with a forward_yaw_correction_deg of "
+                      f"{f.yaw_correction[0]:+g}"}}),
         "measured_on": on,
         "measured_calls": {"value": [n_f, n_l, n_r], "source": "forward, left and right calls of the run measured"},
         **({"measured_gait_set": gait_set} if gait_set else {}),
@@ -270,6 +326,15 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
         want_sets = copy.deepcopy(data)
         want_sets["gait"]["sets"][gait_set].update(count_values(f))
         data, text = want_sets, counted
+    if f.yaw_correction is not None:
+        vals = {"forward_yaw_correction_deg": yaw_value(f)}
+        section = f"gait.sets.{gait_set}" if gait_set else "gait"
+        corrected = _set_counts(text, section, vals)
+        if corrected is None:
+            raise UserError(f"the profile has no [{section}] table for forward_yaw_correction_deg")
+        data = copy.deepcopy(data)
+        (data["gait"]["sets"][gait_set] if gait_set else data["gait"]).update(vals)
+        text = corrected
     headers = list(_HEADER.finditer(text))
     new = None
     for i, h in enumerate(headers):

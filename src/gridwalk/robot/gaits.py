@@ -137,21 +137,30 @@ def _forward(profile: RobotProfile) -> Gait:
     s, e = g.step_length_mm, g.lean_mm
     travel = 1.5 * s
     b = _Builder(profile)
-    cx = b.corner[0]
+    cx, cy = b.corner
+    # A forward-yaw correction c turns the body by c over the call, in proportion to its travel: each foot steps
+    # to where its corner is when the body, `ahead` along, has turned c * ahead / travel (the call still ends in
+    # the neutral stance). c = 0 is the plain creep, to the bit.
+    c = math.radians(g.forward_yaw_correction_deg or 0.0)
+
+    def turned(ahead):
+        return c * ahead / travel
 
     def feet_to(legs, ahead):
+        a = turned(ahead)
+        ca, sa = math.cos(a) - 1.0, math.sin(a)
         for leg in legs:
-            b.step(leg, cx[leg] + ahead, b.corner[1, leg])
+            b.step(leg, cx[leg] + ahead + (ca * cx[leg] - sa * cy[leg]), cy[leg] + (sa * cx[leg] + ca * cy[leg]))
 
-    b.body_to(CREEP_BODY[0] * travel, -e, label="lean right")
+    b.body_to(CREEP_BODY[0] * travel, -e, turned(CREEP_BODY[0] * travel), label="lean right")
     feet_to((LR, LF), 0.5 * s)
-    b.body_to(CREEP_BODY[1] * travel, +e, label="lean left")
+    b.body_to(CREEP_BODY[1] * travel, +e, turned(CREEP_BODY[1] * travel), label="lean left")
     feet_to((RR, RF), s)
-    b.body_to(CREEP_BODY[2] * travel, -e, label="lean right")
+    b.body_to(CREEP_BODY[2] * travel, -e, turned(CREEP_BODY[2] * travel), label="lean right")
     feet_to((LR, LF), 1.5 * s)
-    b.body_to(CREEP_BODY[3] * travel, +e, label="lean left")
+    b.body_to(CREEP_BODY[3] * travel, +e, turned(CREEP_BODY[3] * travel), label="lean left")
     feet_to((RR, RF), 1.5 * s)
-    b.body_to(CREEP_BODY[4] * travel, 0.0, label="centre")
+    b.body_to(CREEP_BODY[4] * travel, 0.0, turned(CREEP_BODY[4] * travel), label="centre")
     return b.gait("forward")
 
 

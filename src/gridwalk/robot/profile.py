@@ -138,6 +138,9 @@ class Pwm:
 
 
 IK_KINDS = ("paper", "exact")
+# The largest forward-yaw correction a gait set may carry (deg per call): beyond it the servos want trimming
+# (`gridwalk robot trim`), not a curved creep.
+YAW_CORRECTION_MAX_DEG = 3.0
 # The gait-set keys that shape the turn beyond the paper's (GaitParams, gridwalk.robot.gaits._turn_left).
 TURN_KEYS = ("turn_pre_rotate", "turn_margin_mm", "turn_lift_mm", "turn_body_move_ms", "turn_settle_ms")
 
@@ -167,6 +170,9 @@ class GaitParams:
     turn_lift_mm: float | None = None  # foot lift of the turn's steps (None: lift_height_mm)
     turn_body_move_ms: int | None = None  # the turn's body moves before lengthening (None: body_move_ms)
     turn_settle_ms: int | None = None  # hold after each of the turn's leans before a foot lifts (None: none)
+    # Counter-rotation of every forward call (deg, + = left; reverse: mirrored), the cure for a measured forward
+    # yaw (`gridwalk calibrate fit --forward-yaw-deg`); a set's own, never inherited. None: 0, the paper's creep.
+    forward_yaw_correction_deg: float | None = None
     servo_limits: bool = False
     about: str = ""
     # Calibration measured with this set, where it differs from the profile's [calibration] (left, right).
@@ -209,6 +215,7 @@ class Measured:
     measured_on: str = ""  # ISO date of the measurement
     calls: tuple[int, int, int] = (0, 0, 0)  # forward, left and right calls measured (0: not stated)
     gait_set: str = ""  # the gait set they were measured with ("": the profile's default set)
+    forward_yaw_deg_per_call: float | None = None  # heading change per forward call, + = left (None: not measured)
 
     @property
     def forward_calls(self) -> int:
@@ -685,6 +692,9 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         if base is not None and r.has("turn_calls_per_90_left") else None,
         forward_multiplier=(r.integer("forward_multiplier", lo=1, hi=1000)
                             if base is not None and r.has("forward_multiplier") else None),
+        forward_yaw_correction_deg=(r.number("forward_yaw_correction_deg", lo=-YAW_CORRECTION_MAX_DEG,
+                                             hi=YAW_CORRECTION_MAX_DEG)
+                                    if r.has("forward_yaw_correction_deg") else None),
     )
     if base is not None:
         r.done()
@@ -698,6 +708,7 @@ def _measured(c: _Reader) -> Measured | None:
     """The measured per-call figures of [calibration]: the three together or none (lateral drift optional)."""
     got = {k: c.number(k, lo=0, lo_open=True) if k in c.t else None for k in MEASURED_FIELDS}
     lateral = c.number("lateral_mm_per_call") if "lateral_mm_per_call" in c.t else None
+    yaw = c.number("forward_yaw_deg_per_call") if "forward_yaw_deg_per_call" in c.t else None
     date = c.raw("measured_on") if "measured_on" in c.t else ""
     if hasattr(date, "isoformat"):  # a TOML date
         date = date.isoformat()
@@ -713,13 +724,13 @@ def _measured(c: _Reader) -> Measured | None:
     gait_set = c.string("measured_gait_set") if "measured_gait_set" in c.t else ""
     missing = [k for k, v in got.items() if v is None]
     if len(missing) == len(MEASURED_FIELDS):
-        if lateral is not None or date or any(calls) or gait_set:
+        if lateral is not None or yaw is not None or date or any(calls) or gait_set:
             raise c.fail(missing[0], "is missing (the measured figures come together)")
         return None
     if missing:
         raise c.fail(missing[0], "is missing (the measured figures come together)")
     return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
-                    lateral or 0.0, date, calls, gait_set)
+                    lateral or 0.0, date, calls, gait_set, yaw)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:

@@ -1,0 +1,81 @@
+"""A calibration run walked by one robot of the twin, measured as a user measures the real one, and fitted by
+the same code `gridwalk calibrate fit` runs: what a user's calibration gives that robot (counts and the forward
+yaw correction), for trials that give every drawn robot its own calibration, as the paper's procedure does.
+
+`calibrate_in_twin(profile, zero_deg, overrides)` -> the calibrated RobotProfile (the same gait set selected).
+The "measurements" are the twin's, read as a tape and two marks read them: the forward calls' distance along the
+start heading and sideways (cm), the heading change over them (deg, + = left), and each turn's yaw.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from gridwalk.errors import UserError
+
+
+def _walk(result) -> tuple[float, float, float]:
+    """Dead-reckon a CallsResult: (forward mm along the start heading, left mm, heading change deg)."""
+    x = y = th = 0.0
+    for dx, dy, yaw in zip(result.dx_mm, result.dy_mm, result.yaw_deg):
+        c, s = math.cos(th), math.sin(th)
+        x, y = x + dx * c - dy * s, y + dx * s + dy * c
+        th += math.radians(yaw)
+    return x, y, math.degrees(th)
+
+
+def measure_in_twin(profile, zero_deg=None, overrides: dict | None = None, forward_calls: int = 10,
+                    turn_calls: int | None = None):
+    """The calibration run's figures (`calibrate.fit.Measurements`) for one twin robot: forward_calls forward
+    calls, then turn_calls left and turn_calls right (default: about 270 deg each way at the set's nominal
+    turn), each from the stand."""
+    from gridwalk.calibrate.fit import Measurements
+    from gridwalk.sim.trials import simulate_calls
+
+    if turn_calls is None:
+        turn_calls = max(1, round(270.0 / profile.gait.turn_angle_deg))
+    fwd = simulate_calls(profile, "forward", forward_calls, overrides, zero_deg=zero_deg)
+    left = simulate_calls(profile, "turn_left", turn_calls, overrides, zero_deg=zero_deg)
+    right = simulate_calls(profile, "turn_right", turn_calls, overrides, zero_deg=zero_deg)
+    if fwd.fell or left.fell or right.fell:
+        raise UserError("the twin robot fell during its calibration run: nothing to calibrate")
+    x, y, heading = _walk(fwd)
+    return Measurements(x / 10.0, forward_calls, float(left.yaw_deg.sum()), turn_calls,
+                        float(-right.yaw_deg.sum()), turn_calls, lateral_cm=y / 10.0, forward_yaw_deg=heading)
+
+
+def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, forward_calls: int = 10,
+                      turn_calls: int | None = None, rounds: int = 1, text: str | None = None):
+    """The profile as `gridwalk calibrate fit` would write it after a calibration run of this twin robot
+    (servo zero errors `zero_deg`, `[twin]` overrides), with the same gait set selected. `rounds` > 1 walks the
+    run again with the calibrated profile and fits again (the correction adds up, as a user re-measuring does).
+    `text`: the profile's TOML (default: its file, `profile.source`)."""
+    from gridwalk.calibrate.fit import calibrated_profile_text, fit
+    from gridwalk.robot import check_profile, parse_profile
+
+    if text is None:
+        if not profile.source or not Path(profile.source).is_file():
+            raise UserError("calibrate_in_twin: the profile has no file to copy; pass its TOML as text")
+        text = Path(profile.source).read_text(encoding="utf-8")
+    gait_set = "" if profile.gait_set == profile.gait_set_names[0] else profile.gait_set
+    for _ in range(rounds):
+        m = measure_in_twin(profile, zero_deg, overrides, forward_calls, turn_calls)
+        f = fit(m, profile.cell_size_mm, yaw_correction_deg=profile.gait.forward_yaw_correction_deg or 0.0)
+        text = calibrated_profile_text(text, f, Path(profile.source or "profile").name, gait_set)
+        profile = check_profile(parse_profile(tomllib.loads(text), profile.source)).with_gait_set(profile.gait_set)
+    return profile
+
+
+def yaw_before_after(profile, zero_deg=None, overrides: dict | None = None, calls: int = 4, **kw) -> tuple:
+    """Forward yaw per call (deg, the mean of calls 2..) of one twin robot with its profile as given and after
+    `calibrate_in_twin`: (before, after, calibrated profile)."""
+    from gridwalk.sim.trials import simulate_calls
+
+    before = float(np.mean(simulate_calls(profile, "forward", calls, overrides, zero_deg=zero_deg).yaw_deg[1:]))
+    cal = calibrate_in_twin(profile, zero_deg, overrides, **kw)
+    after = float(np.mean(simulate_calls(cal, "forward", calls, overrides, zero_deg=zero_deg).yaw_deg[1:]))
+    return before, after, cal
