@@ -26,7 +26,8 @@ MEASURE = (
     "Before: tape a start mark under the body centre and a line along the start heading (two marks 30 cm "
     "apart ahead of the robot).",
     "After the forward calls (the robot stands still): measure the distance from the start mark along the "
-    "heading line (--forward-cm) and how far the body centre is off that line (--lateral-cm, + = left).",
+    "heading line (--forward-cm), how far the body centre is off that line (--lateral-cm, + = left) and how "
+    "far its heading has turned from it (--forward-yaw-deg, + = left; two marks on the body's centre line).",
     "After the left turns (it stands again): measure the yaw against the heading line with a protractor, or "
     "from two marks on the body's centre line (--left-deg).",
     "After the right turns: measure the yaw of the right turns alone, from the heading after the left turns "

@@ -13,7 +13,9 @@ travel as a fraction of the call's 1.5 step lengths, 105 mm nominal):
     lean right, body 0.7   | LR, LF full steps
     lean left,  body 0.925 | RR, RF half steps
     centred,    body 1.0
-Reverse creep is its mirror image in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
+A gait set's `forward_yaw_correction_deg` c (a measured forward yaw's cure) turns the body by c over the call
+in proportion to its travel, each foot stepping to where its corner is then. Reverse creep is its mirror image
+in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
 paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
 rotate the body by f with all feet planted. The right turn is its mirror image in y.
 The turn's structure keys (all unset: the paper's turn above) split it: with `turn_pre_rotate` = k the body
