@@ -26,6 +26,9 @@ the +-turn_lean_mm leans and the 1/3 rule); `turn_lift_mm` and `turn_body_move_m
 body moves' time before lengthening, `turn_settle_ms` holds after each lean. A fast body move with all four feet
 down rocks the robot and makes unloaded feet slip (bench/bench_turn.py); so the turn's leans are kept small.
 
+A gait set's `body_move_segments` > 1 splits each forward (and reverse) body move into that many eased pieces (see
+`_Builder.body_to`); 1, the default, keeps one linear move, as `standard` and `paper` have.
+
 Servo speed (a gait set with `servo_limits`): a move whose fastest servo would turn faster than the profile's
 derated `speed_limit_deg_s` is lengthened to the next whole tick that keeps it within the limit (speed is judged
 over a move: the interpolation is linear in servo degrees, so every tick of it steps the same amount), and a
@@ -114,9 +117,17 @@ class _Builder:
         self.ms.append(int(ms))
         self.labels.append(label)
 
-    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body", ms: int | None = None) -> None:
-        self.body = np.array([x, y, yaw], dtype=float)
-        self._emit(self.p.gait.body_move_ms if ms is None else ms, label)
+    def body_to(self, x: float, y: float, yaw: float = 0.0, label: str = "body", ms: int | None = None,
+                segments: int = 1) -> None:
+        """Move the body (all feet planted) to (x, y, yaw) in `ms` (default `body_move_ms`). In `segments` > 1
+        pieces the body follows a cosine ease-in / ease-out: a linear move starts and stops the 0.45 kg body at
+        once, which rocks a fast creep onto two feet; the pieces' speeds rise and fall instead (each piece is
+        still linear in servo space and is lengthened to the speed limit like any move)."""
+        start, end = self.body.copy(), np.array([x, y, yaw], dtype=float)
+        ms = self.p.gait.body_move_ms if ms is None else ms
+        for i in range(1, segments + 1):
+            self.body = start + (end - start) * (1 - math.cos(math.pi * i / segments)) / 2
+            self._emit(round(ms * i / segments) - round(ms * (i - 1) / segments), label)
 
     def step(self, leg: int, gx: float, gy: float, lift: float | None = None) -> None:
         """Lift, carry to ground position (gx, gy), lower: the paper's three ~100 ms foot sub-moves."""
@@ -140,6 +151,7 @@ def _forward(profile: RobotProfile) -> Gait:
     travel = 1.5 * s
     b = _Builder(profile)
     cx, cy = b.corner
+    k = g.body_move_segments
     # A forward-yaw correction c turns the body by c over the call, in proportion to its travel: each foot steps
     # to where its corner is when the body, `ahead` along, has turned c * ahead / travel (the call still ends in
     # the neutral stance). c = 0 is the plain creep, to the bit.
@@ -154,15 +166,15 @@ def _forward(profile: RobotProfile) -> Gait:
         for leg in legs:
             b.step(leg, cx[leg] + ahead + (ca * cx[leg] - sa * cy[leg]), cy[leg] + (sa * cx[leg] + ca * cy[leg]))
 
-    b.body_to(CREEP_BODY[0] * travel, -e, turned(CREEP_BODY[0] * travel), label="lean right")
+    b.body_to(CREEP_BODY[0] * travel, -e, turned(CREEP_BODY[0] * travel), label="lean right", segments=k)
     feet_to((LR, LF), 0.5 * s)
-    b.body_to(CREEP_BODY[1] * travel, +e, turned(CREEP_BODY[1] * travel), label="lean left")
+    b.body_to(CREEP_BODY[1] * travel, +e, turned(CREEP_BODY[1] * travel), label="lean left", segments=k)
     feet_to((RR, RF), s)
-    b.body_to(CREEP_BODY[2] * travel, -e, turned(CREEP_BODY[2] * travel), label="lean right")
+    b.body_to(CREEP_BODY[2] * travel, -e, turned(CREEP_BODY[2] * travel), label="lean right", segments=k)
     feet_to((LR, LF), 1.5 * s)
-    b.body_to(CREEP_BODY[3] * travel, +e, turned(CREEP_BODY[3] * travel), label="lean left")
+    b.body_to(CREEP_BODY[3] * travel, +e, turned(CREEP_BODY[3] * travel), label="lean left", segments=k)
     feet_to((RR, RF), 1.5 * s)
-    b.body_to(CREEP_BODY[4] * travel, 0.0, turned(CREEP_BODY[4] * travel), label="centre")
+    b.body_to(CREEP_BODY[4] * travel, 0.0, turned(CREEP_BODY[4] * travel), label="centre", segments=k)
     return b.gait("forward")
 
 
