@@ -207,6 +207,64 @@ def evaluate(profile, overrides: dict, *, trials: int = 100, seed: int = 0, jobs
     return res
 
 
+def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, seed: int = 1, jobs: int = 2,
+               trim_sigma: float = 1.0, progress=None) -> list[dict]:
+    """What a user does, per drawn robot: the robot is trimmed (residual zero errors N(0, trim_sigma), drawn once)
+    and stands on its floor (friction drawn once from its range); its calibration run is walked in the twin and
+    fitted by `calibrate fit`'s code (`calibrate_in_twin`: counts and the forward yaw correction); the paper
+    route is planned with that calibrated profile as `gridwalk run` would (error-diffused counts from its
+    measured per-call figures, heading mode) and walked `trials` times, only the start placement varying."""
+    import numpy as np
+
+    from gridwalk.calibrate.twin_robot import calibrate_in_twin
+    from gridwalk.grid import ACTIONS
+    from gridwalk.motion import plan_motion
+    from gridwalk.pipeline import per_call_figures
+    from gridwalk.robot import plan_duration_s
+    from gridwalk.robot.twin import TWIN_FIELDS, ranges
+    from gridwalk.sim.trials import run_trials
+
+    physical = tuple(k for k, (kind, *_r) in TWIN_FIELDS.items() if kind == "physical")
+    lo, hi = ranges(profile)["friction"]
+    actions, rows, heading = paper_route()
+    ids = [ACTIONS.index(a) for a in actions]
+    out = []
+    for k in robots:
+        zero = residual_zero(trim_sigma, k)
+        mu = float(np.random.default_rng([k, 15]).uniform(lo, hi))
+        over = {**overrides, "friction": mu}
+        t0 = time.perf_counter()
+        cal = calibrate_in_twin(profile, zero, over)
+        pc = per_call_figures(cal)
+        steps = plan_motion(ids, forward_multiplier=cal.forward_multiplier, turn_calls=tuple(cal.turn_calls_per_90),
+                            mode="heading", heading=heading, counts="diffused" if pc else "fixed", per_call=pc,
+                            cell_mm=cal.cell_size_mm)
+        tr = run_trials(cal, [s.as_dict() for s in steps], rows, heading, n=trials, seed=seed, overrides=over,
+                        jobs=jobs, fixed=physical, zero_deg=zero, progress=progress)
+        out.append({"robot": k, "gait_set": profile.gait_set, "friction": round(mu, 3),
+                    "zero_deg": [round(float(v), 3) for v in zero],
+                    "forward_multiplier": cal.forward_multiplier, "turn_calls_per_90": list(cal.turn_calls_per_90),
+                    "forward_yaw_correction_deg": cal.gait.forward_yaw_correction_deg,
+                    "counts": [[s.primitive, s.count] for s in steps], "robot_s": plan_duration_s(cal, steps),
+                    "n": tr["n"], "seed": seed, "reached": tr["outcomes"]["reached_goal"], "outcomes": tr["outcomes"],
+                    "falls": tr["outcomes"].get("fell", 0), "end_error_cm": tr["end_error_cm"],
+                    "wall_s": round(time.perf_counter() - t0, 1)})
+    return out
+
+
+def describe_calibrated(rows: list[dict]) -> list[str]:
+    lines = []
+    for r in rows:
+        c = r["forward_yaw_correction_deg"]
+        lines.append(f"  {r['gait_set']} robot {r['robot']} (friction {r['friction']:.2f}, worst zero error "
+                     f"{max(abs(v) for v in r['zero_deg']):.2f} deg): calibrated multiplier {r['forward_multiplier']}, "
+                     f"turns {r['turn_calls_per_90'][0]}/{r['turn_calls_per_90'][1]}, yaw correction "
+                     f"{0.0 if c is None else c:+.2f} deg/call, route {r['robot_s']:.1f} s: reached {r['reached']} / "
+                     f"{r['n']} (seed {r['seed']}), falls {r['falls']}, outcomes {r['outcomes']}, end error "
+                     f"{r['end_error_cm']['mean']:.1f} / {r['end_error_cm']['max']:.1f} cm, {r['wall_s']:.0f} s wall")
+    return lines
+
+
 def describe(r: dict) -> list[str]:
     pc = r["per_call"]
     lines = [f"gait set {r['gait_set']!r} in the twin with {r['overrides']}"]
@@ -253,6 +311,9 @@ def main() -> int:
     ap.add_argument("--robots", type=int, default=20, help="randomised robots for the per-call spread (0: skip)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--calibrated", action="store_true",
+                    help="the headline as a user gets it: each trimmed robot (--robot-seed, default 0-4) calibrated "
+                         "in the twin on its own floor, then --trials runs of the paper route varying the start only")
     ap.add_argument("--vary", choices=VARY, action="append",
                     help="what differs between trials: run (default: one trimmed fitted robot, start and floor), "
                          "start (the fitted robot without zero errors, start only), robot (other robots of the same parts)")
@@ -273,6 +334,15 @@ def main() -> int:
     if args.zero_sigma is not None:
         overrides["servo_zero_sigma_deg"] = args.zero_sigma
     out = []
+    if args.calibrated:
+        for name in args.gait_set or ["fast"]:
+            rows = calibrated(base.with_gait_set(name), overrides, robots=args.robot_seed or range(5),
+                              trials=args.trials, seed=args.seed, jobs=args.jobs, trim_sigma=args.trim_sigma)
+            print("\n".join(describe_calibrated(rows)), flush=True)
+            out += rows
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+        return 0
     for name in args.gait_set or ["fast"]:
         for vary in args.vary or ["run"]:
             for robot_seed in (args.robot_seed or [0]) if vary == "run" else [0]:
