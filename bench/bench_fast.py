@@ -1,5 +1,6 @@
 """A gait set on the paper route in the fitted twin (issue 14, part 6). Not a test:
-`.venv/bin/python bench/bench_fast.py [--gait-set fast] [--vary run|start|robot] [--trials 100] [--seed 1]`.
+`.venv/bin/python bench/bench_fast.py [--gait-set fast] [--calibrated | --vary run|start|robot] [--trials 100]
+[--seed 1]`.
 
 1. the fitted twin: the shipped profile's [twin] with the values `gridwalk calibrate twin` fits to the paper's
    figures (`calibrate fit --forward-cm 50 --forward-calls 10 --left-deg 100 --left-calls 10 --right-deg 95
@@ -9,8 +10,10 @@
    per 90 deg each way; the swing foot's clearance;
 3. the paper route (`gridwalk.run("4x4")`) planned with those counts: robot time in heading and paper mode;
 4. `run_trials` of the heading plan: success rate, outcomes, falls and faults, end-point error, with what
-   differs between trials chosen by `--vary` (see `trial_setup`): `run` (the headline: one trimmed fitted
-   robot walked many times), `start`, or `robot` (other robots built from the same parts).
+   differs between trials chosen by `--vary` (see `trial_setup`): `run` (one trimmed fitted robot walked
+   many times with the nominal twin's counts), `start`, or `robot` (other robots built from the same parts);
+5. `--calibrated` (the headline as a user gets it, `calibrated`): each trimmed robot on its own floor calibrated in
+   the twin (`calibrate_in_twin`: counts and forward yaw correction), then the route walked with its own plan.
 `--json OUT` writes every figure. The figures in docs/benchmarks.md ("The fast gait set") come from this script.
 """
 
@@ -146,7 +149,7 @@ def residual_zero(sigma_deg: float, robot_seed: int):
 def trial_setup(profile, overrides: dict, vary: str = "run", vary_fitted: bool = False, trim_sigma: float = 1.0,
                 robot_seed: int = 0) -> tuple:
     """(profile, overrides, fixed names, residual zero errors) of the trials.
-    "run" (the headline): ONE robot, the fitted twin, trimmed (residual zero errors drawn once), walked many
+    "run": ONE robot, the fitted twin, trimmed (residual zero errors drawn once), walked many
     times: each run is put down by hand (start position and heading sigmas) on a floor whose friction is drawn
     from its range; every other physical value stays the fitted twin's.
     "start": the same without zero errors or friction: only the start placement varies.
@@ -315,7 +318,7 @@ def main() -> int:
                     help="the headline as a user gets it: each trimmed robot (--robot-seed, default 0-4) calibrated "
                          "in the twin on its own floor, then --trials runs of the paper route varying the start only")
     ap.add_argument("--vary", choices=VARY, action="append",
-                    help="what differs between trials: run (default: one trimmed fitted robot, start and floor), "
+                    help="what differs between trials: run (default: one trimmed fitted robot, start and floor per run), "
                          "start (the fitted robot without zero errors, start only), robot (other robots of the same parts)")
     ap.add_argument("--trim-sigma", type=float, default=1.0,
                     help="--vary run: residual zero error sigma after trimming (deg), drawn once (default 1)")
