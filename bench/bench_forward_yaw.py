@@ -2,7 +2,7 @@
 walked in the twin and fitted as a user's (`gridwalk.calibrate.twin_robot`). Not a test:
 `.venv/bin/python bench/bench_forward_yaw.py [--robots 10] [--sigma 1] [--seed 1] [--profile P --gait-set S]`.
 
-Default gait: the shipped profile's `fast` set if it has one, else a fast creep built here (300 ms linear body
+Default gait: the shipped profile's `fast` set; `--gait-set creep300` builds a fast creep here (300 ms linear body
 moves, 20 ms foot sub-moves at the servo limit, 17 mm lift). Prints per robot its hip-roll zero errors, the yaw
 per forward call (mean of calls 2-4) before, the correction the fit gives, the yaw after one and after two
 calibrations, and the mean |yaw| over the robots.
@@ -32,8 +32,8 @@ def _profile(path, gait_set):
     if path:
         return load_profile(path).with_gait_set(gait_set)
     p = load_profile(DEFAULT_PROFILE)
-    if "fast" in p.gait_set_names:
-        return p.with_gait_set("fast")
+    if gait_set != "creep300":
+        return p.with_gait_set(gait_set or ("fast" if "fast" in p.gait_set_names else None))
     doc = tomllib.loads(Path(DEFAULT_PROFILE).read_text())
     doc["gait"]["sets"]["creep300"] = FAST_CREEP
     out = Path(tempfile.mkdtemp()) / "robot.toml"
