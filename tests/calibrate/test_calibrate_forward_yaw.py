@@ -1,6 +1,6 @@
 """The forward yaw, calibrated: `calibrate fit --forward-yaw-deg A` gives the gait set a
 `forward_yaw_correction_deg` (-A / N, added to the one it had, capped at 3 deg), the forward creep turns back by
-it (reverse mirrored), and in the twin a robot with hip-roll zero errors calibrated that way yaws far less."""
+it (reverse too, the same way), and in the twin a robot with hip-roll zero errors calibrated that way yaws far less."""
 import math
 import tomllib
 from pathlib import Path
@@ -88,7 +88,9 @@ def test_the_corrected_creep_turns_by_it_within_the_limits(c):
     p0 = load_profile()
     p = replace(p0, gait=replace(p0.gait, forward_yaw_correction_deg=c))
     fwd, rev = nominal_motion(p, gait(p, "forward")), nominal_motion(p, gait(p, "reverse"))
-    assert fwd.yaw_deg == pytest.approx(c, abs=5e-3) and rev.yaw_deg == pytest.approx(-c, abs=5e-3)
+    # Reverse turns the same way: a robot's reverse yaw has the sign of its forward yaw.
+    assert fwd.yaw_deg == pytest.approx(c, abs=5e-3) and rev.yaw_deg == pytest.approx(c, abs=5e-3)
+    assert rev.dx_mm == pytest.approx(-105.0, abs=0.05)
     assert fwd.dx_mm == pytest.approx(105.0, abs=0.05) and abs(fwd.dy_mm) < 0.05 and fwd.slip_mm < 0.05
     for name in ("forward", "reverse"):
         st = gait_stability(p, name)

@@ -15,7 +15,8 @@ travel as a fraction of the call's 1.5 step lengths, 105 mm nominal):
     centred,    body 1.0
 A gait set's `forward_yaw_correction_deg` c (a measured forward yaw's cure) turns the body by c over the call
 in proportion to its travel, each foot stepping to where its corner is then. Reverse creep is its mirror image
-in x (front legs lead). Left turn: lean right | LF, LR onto the arc of the
+in x (front legs lead), with the correction turning the same way as forward's (what the twin says of a robot's
+reverse yaw). Left turn: lean right | LF, LR onto the arc of the
 paper's turn-position equation, body_radius * (cos, sin)(phi_i + f) | lean left | RR, RF onto the arc |
 rotate the body by f with all feet planted. The right turn is its mirror image in y.
 The turn's structure keys (all unset: the paper's turn above) split it: with `turn_pre_rotate` = k the body
@@ -145,7 +146,7 @@ class _Builder:
         return Gait(name, np.array(self.feet), np.array(self.ms, dtype=np.int64), tuple(self.labels))
 
 
-def _forward(profile: RobotProfile) -> Gait:
+def _forward(profile: RobotProfile, yaw_sign: float = 1.0) -> Gait:
     g = profile.gait
     s, e = g.step_length_mm, g.lean_mm
     travel = 1.5 * s
@@ -155,7 +156,7 @@ def _forward(profile: RobotProfile) -> Gait:
     # A forward-yaw correction c turns the body by c over the call, in proportion to its travel: each foot steps
     # to where its corner is when the body, `ahead` along, has turned c * ahead / travel (the call still ends in
     # the neutral stance). c = 0 is the plain creep, to the bit.
-    c = math.radians(g.forward_yaw_correction_deg or 0.0)
+    c = yaw_sign * math.radians(g.forward_yaw_correction_deg or 0.0)
 
     def turned(ahead):
         return c * ahead / travel
@@ -284,7 +285,9 @@ def _build(profile: RobotProfile) -> dict[str, Gait]:
     left = _turn_left(profile)
     table = {
         "forward": fwd,
-        "reverse": _mirror(fwd, "reverse", 0),
+        # Reverse is the mirror image of forward, but its correction turns the same way: in the twin a robot's
+        # reverse yaw from hip-roll zero errors has the sign of its forward yaw (bench/bench_forward_yaw.py).
+        "reverse": _mirror(_forward(profile, -1.0) if profile.gait.forward_yaw_correction_deg else fwd, "reverse", 0),
         "turn_left": left,
         "turn_right": _mirror(left, "turn_right", 1),
         "stand": _stand(profile),
