@@ -171,8 +171,8 @@ class GaitParams:
     turn_lift_mm: float | None = None  # foot lift of the turn's steps (None: lift_height_mm)
     turn_body_move_ms: int | None = None  # the turn's body moves before lengthening (None: body_move_ms)
     turn_settle_ms: int | None = None  # hold after each of the turn's leans before a foot lifts (None: none)
-    # Counter-rotation of every forward call (deg, + = left; reverse turns the same way), the cure for a measured forward
-    # yaw (`gridwalk calibrate fit --forward-yaw-deg`); a set's own, never inherited. None: 0, the paper's creep.
+    # Counter-rotation of every forward call (deg, + = left; reverse turns the same way), the cure for a measured
+    # forward yaw (`gridwalk calibrate fit --forward-yaw-deg`); a set's own, never inherited. None: 0, the creep.
     forward_yaw_correction_deg: float | None = None
     servo_limits: bool = False
     about: str = ""
