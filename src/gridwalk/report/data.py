@@ -150,9 +150,11 @@ def _check_calibration(cal: dict[str, dict], folder: Path) -> None:
     if fit is not None:
         figs, params = fit.get("figures"), fit.get("parameters", {})
         ok = (isinstance(figs, dict) and all(isinstance(v, dict) and number(v.get("measured"))
-                                             and number(v.get("twin")) for v in figs.values())
+                                             and number(v.get("twin")) and number(v.get("tolerance", 0))
+                                             for v in figs.values())
               and isinstance(params, dict) and all(isinstance(p, dict) and number(p.get("value"))
-                                                   and number(p.get("was")) for p in params.values()))
+                                                   and number(p.get("was")) and isinstance(p.get("range", []), list)
+                                                   and all(map(number, p.get("range", []))) for p in params.values()))
         if not ok:
             raise UserError(f"{folder / 'fit.json'}: not a fit of `gridwalk calibrate twin` (figures with measured "
                             "and twin numbers, parameters with value and was)")
