@@ -26,7 +26,8 @@ MEASURE = (
     "Before: tape a start mark under the body centre and a line along the start heading (two marks 30 cm "
     "apart ahead of the robot).",
     "After the forward calls (the robot stands still): measure the distance from the start mark along the "
-    "heading line (--forward-cm) and how far the body centre is off that line (--lateral-cm, + = left).",
+    "heading line (--forward-cm), how far the body centre is off that line (--lateral-cm, + = left) and how "
+    "far its heading has turned from it (--forward-yaw-deg, + = left; two marks on the body's centre line).",
     "After the left turns (it stands again): measure the yaw against the heading line with a protractor, or "
     "from two marks on the body's centre line (--left-deg).",
     "After the right turns: measure the yaw of the right turns alone, from the heading after the left turns "
@@ -82,6 +83,12 @@ def calibration_steps(forward: int, turns: int, stand_calls: int) -> list[Motion
     ]
 
 
+def _set_flag(profile) -> str:
+    """The fit's --gait-set for a plan walked with another set than the profile's default ("" for that)."""
+    default = profile.gait_set_names[0] if profile.gait_set_names else profile.gait_set
+    return "" if profile.gait_set == default else f" --gait-set {profile.gait_set}"
+
+
 def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float = 5.0) -> dict:
     """plan.json of a calibration run (pure)."""
     from gridwalk.robot import gait_duration_s, plan_duration_s
@@ -111,7 +118,7 @@ def calibration_plan(profile, forward: int = 10, turns: int = 10, stand_s: float
             "turn_calls": turns,
             "stand_calls": stand_calls,
             "stand_seconds": round(stand_calls * stand_call_s, 3),
-            "measure": list(MEASURE),
+            "measure": list(MEASURE[:-1]) + [MEASURE[-1] + _set_flag(profile)],
         },
         "motion": motion,
         "motion_calls": totals,
