@@ -145,3 +145,17 @@ def test_twin_bad_input_is_refused_before_any_simulation(tmp_path, monkeypatch, 
     assert err.startswith("error: ") and why in err and err.count("\n") == 1
     assert not (tmp_path / "p3.toml").exists() and not (tmp_path / "p3-twin").exists()
     assert main(["calibrate", "twin", "--profile", prof, "--out", prof]) == 2  # never over its input
+
+
+def test_without_mujoco_every_twin_command_says_how_to_get_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["calibrate", "fit", "--forward-cm", "50", "--forward-calls", "10", "--left-deg", "100",
+                 "--left-calls", "10", "--right-deg", "100", "--right-calls", "10", "--out", "p2.toml"]) == 0
+    assert main(["run", "--map", "4x4", "--out", "run", "--no-report", "--quiet"]) == 0
+    capsys.readouterr()
+    monkeypatch.setitem(__import__("sys").modules, "mujoco", None)  # `import mujoco` raises ImportError
+    for argv in (["calibrate", "twin", "--profile", "p2.toml", "--out", "p3.toml"], ["twin", "run"]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err == "error: the twin needs MuJoCo: pip install 'gridwalk[twin]'\n", (argv, err)
+    assert not (tmp_path / "p3.toml").exists() and not (tmp_path / "run" / "twin").exists()

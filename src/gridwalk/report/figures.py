@@ -583,10 +583,11 @@ def _success_chart(c: Canvas, box, series, xs_all, level: float = 0.95) -> "obje
     """Share of trials reaching the goal per forward multiplier: one bar per series side by side, whiskers of
     the exact interval and "reached/trials" above each bar. series: (label, colour, rows[, edges]) with rows
     {multiplier: (rate, lo, hi, reached, trials)}; edges {multiplier: colour} outlines chosen bars."""
-    ax = c.panel(*box, (min(xs_all) - 0.7, max(xs_all) + 0.7), (0.0, 1.15))
+    n = len(series)
+    # Side-by-side bars are narrow: their "reached/trials" labels alternate between two heights so they never touch.
+    ax = c.panel(*box, (min(xs_all) - 0.7, max(xs_all) + 0.7), (0.0, 1.15 if n == 1 else 1.24))
     ax.frame(xlabel="forward multiplier (forward-creep calls per cell)", ylabel="share of trials reaching the goal",
              xticks=xs_all, yticks=[0, 0.2, 0.4, 0.6, 0.8, 1.0], grid="y")
-    n = len(series)
     w = 0.65 if n == 1 else 0.8 / n
     for i, (label, colour, rows, *edges) in enumerate(series):
         edge = edges[0] if edges else {}
@@ -598,7 +599,7 @@ def _success_chart(c: Canvas, box, series, xs_all, level: float = 0.95) -> "obje
         cols = [colour(m) if callable(colour) else colour for m in ms]
         _bars(ax, xs, rate, cols, w, rate - lo, hi - rate, edges=[edge.get(m) for m in ms])
         for x, m in zip(xs, ms):
-            ax.text(x, 1.04, f"{rows[m][3]}/{rows[m][4]}", size=8.5 if n == 1 else 7.5, anchor="md")
+            ax.text(x, 1.04 + 0.08 * (i % 2), f"{rows[m][3]}/{rows[m][4]}", size=8.5 if n == 1 else 7.5, anchor="md")
     return ax
 
 

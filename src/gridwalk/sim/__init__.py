@@ -9,3 +9,16 @@ render   trajectory.png and the headless GIF;  cli: `gridwalk twin RUN_DIR`
 
 Nothing here imports mujoco at module level: `import gridwalk.sim` is cheap, the physics loads on first use.
 """
+
+
+def import_mujoco():
+    """mujoco, or a one-line UserError saying how to get it (every entry point of the twin loads it here)."""
+    from gridwalk.errors import UserError
+
+    try:
+        import mujoco
+    except ImportError:
+        raise UserError("the twin needs MuJoCo: pip install 'gridwalk[twin]'") from None
+    except Exception as e:  # e.g. RuntimeError for a bad MUJOCO_GL
+        raise UserError(f"cannot load MuJoCo: {' '.join(str(e).split())}") from None
+    return mujoco

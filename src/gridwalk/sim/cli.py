@@ -100,16 +100,6 @@ def _read_run(run_path: str):
     return run, profile, plan
 
 
-def _import_mujoco():
-    try:
-        import mujoco
-    except ImportError:
-        raise UserError("the twin needs MuJoCo: pip install 'gridwalk[twin]'") from None
-    except Exception as e:  # e.g. RuntimeError for a bad MUJOCO_GL
-        raise UserError(f"cannot load MuJoCo: {' '.join(str(e).split())}") from None
-    return mujoco
-
-
 def _trace_commands(run: Path, run_path: str, profile, motion):
     from gridwalk import firmware as fw
     from gridwalk.sim.drivers import firmware_commands
@@ -155,7 +145,9 @@ def cmd_twin(args) -> int:
     twin = twin_of(profile, overrides)
     if args.video:
         render.check_gl()  # before any work: without GL, nothing is simulated or written
-    mujoco = _import_mujoco()
+    from gridwalk.sim import import_mujoco
+
+    mujoco = import_mujoco()
     rows, motion, heading = tuple(plan["map"]), plan["motion"], plan.get("heading", "Down")
     py_cmd = python_commands(profile, motion)
     cmd = _trace_commands(run, args.run_dir, profile, motion) if args.firmware else py_cmd

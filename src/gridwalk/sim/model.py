@@ -80,7 +80,9 @@ NAMES = Names()
 def build_spec(profile: RobotProfile, twin: Twin, grid_rows: tuple[str, ...] | None = None,
                start_xy_yaw: tuple[float, float, float] = (0.0, 0.0, 0.0)):
     """The whole scene as an MjSpec: robot at start_xy_yaw (m, m, rad) and the grid (None: open floor)."""
-    import mujoco
+    from gridwalk.sim import import_mujoco
+
+    mujoco = import_mujoco()
 
     g = profile.geometry
     d = g.segment_mm * MM
@@ -196,7 +198,9 @@ def build_spec(profile: RobotProfile, twin: Twin, grid_rows: tuple[str, ...] | N
 
 
 def _add_grid(spec, rows: tuple[str, ...], cell: float, twin: Twin) -> None:
-    import mujoco
+    from gridwalk.sim import import_mujoco
+
+    mujoco = import_mujoco()
 
     world = spec.worldbody
     n_rows, n_cols = len(rows), len(rows[0])

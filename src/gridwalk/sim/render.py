@@ -88,7 +88,9 @@ def check_gl() -> None:
 def video_gif(path: Path, model, trace, fps: int = 12, speedup: float = 8.0, size=(320, 240)) -> int:
     """Render the recorded states (every 1 / fps of video = speedup / fps simulated seconds) into a GIF, with a
     camera that follows the torso. Returns the number of frames."""
-    import mujoco
+    from gridwalk.sim import import_mujoco
+
+    mujoco = import_mujoco()
     from PIL import Image
 
     data = mujoco.MjData(model)

@@ -107,7 +107,9 @@ def simulate(profile: RobotProfile, twin: Twin, cmd: Commands, *, grid_rows=None
     (the plan's outcome is decided then: trials need not walk on)."""
     import time
 
-    import mujoco
+    from gridwalk.sim import import_mujoco
+
+    mujoco = import_mujoco()
 
     t_wall = time.perf_counter()
     model, _ = build_model(profile, twin, grid_rows, start_xy_yaw)
