@@ -320,46 +320,35 @@ def describe_fit(fit: TwinFit) -> list[str]:
 # The fitted profile: a copy with the fitted [twin] values (each keeping its range, with a new source).
 
 def fitted_profile_text(text: str, fit: TwinFit, source_name: str, on: str) -> str:
-    """`text` (a profile) with the fitted `[twin]` values rewritten in place; comments and the rest kept.
-    Checked by parsing: only those values may differ."""
-    import re
+    """`text` (a profile) with the fitted `[twin]` values rewritten in place (calibrate.fit's line surgery);
+    comments and the rest kept. Checked by parsing: only those values may differ."""
     import tomllib
 
-    from gridwalk.calibrate.fit import MARK
-    from gridwalk.robot.profile import _toml_value
+    from gridwalk.calibrate.fit import MARK, _set_counts
 
     data = tomllib.loads(text)
     twin = data.get("twin")
     if not isinstance(twin, dict):
         raise UserError(f"robot profile {source_name}: has no [twin] table to fit")
-    lines = text.split("\n")
-    section = None
-    done = set()
+    by_hand = (f"robot profile {source_name}: its [twin] table is not laid out one value per line; write the fitted "
+               "values by hand: " + ", ".join(f"{n} = {fit.values[n]:.6g}" for n in fit.names))
+    if not all(n in twin for n in fit.names):
+        raise UserError(by_hand)
     fitted = ", ".join(f"{f}" for f in fit.used)
-    for i, line in enumerate(lines):
-        h = re.match(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$", line)
-        if h:
-            section = h.group(1).strip()
-            continue
-        if section != "twin":
-            continue
-        for name in fit.names:
-            if re.match(rf"^\s*{re.escape(name)}\s*=", line) and name not in done:
-                old = twin[name]
-                rng = old.get("range") if isinstance(old, dict) else list(fit.ranges[name])
-                was = old.get("value") if isinstance(old, dict) else old
-                entry = {"value": round(fit.values[name], 6) + 0.0, "range": rng,
-                         "source": f"gridwalk calibrate twin {on}: fitted to the measured {fitted} per call "
-                                   f"(was {was:g})"}
-                lines[i] = f"{name} = {_toml_value(entry)}"
-                done.add(name)
-    new = "\n".join(lines)
-    back = tomllib.loads(new)
-    want = {**data, "twin": {**twin}}
+    values = {}
     for name in fit.names:
-        want["twin"][name] = back["twin"].get(name)
-    if set(done) != set(fit.names) or back != want:
-        raise UserError(f"robot profile {source_name}: its [twin] table is not laid out one value per line; "
-                        "write the fitted values by hand: " + ", ".join(f"{n} = {fit.values[n]:.6g}" for n in fit.names))
+        old = twin.get(name)
+        rng = old.get("range") if isinstance(old, dict) else list(fit.ranges[name])
+        was = old.get("value") if isinstance(old, dict) else old
+        values[name] = {"value": round(fit.values[name], 6) + 0.0, "range": rng,
+                        "source": f"gridwalk calibrate twin {on}: fitted to the measured {fitted} per call "
+                                  f"(was {was:g})"}
+    new = _set_counts(text, "twin", values)
+    try:
+        back = tomllib.loads(new) if new is not None else None
+    except tomllib.TOMLDecodeError:
+        back = None
+    if back != {**data, "twin": {**twin, **values}}:
+        raise UserError(by_hand)
     body = new.split("\n", 1)[1] if new.startswith(MARK) else new
     return f"{MARK} {source_name} with the twin fitted on {on} by `gridwalk calibrate twin`\n" + body
