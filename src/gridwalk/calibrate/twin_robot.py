@@ -55,12 +55,13 @@ def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, for
     run again with the calibrated profile and fits again (the correction adds up, as a user re-measuring does).
     `text`: the profile's TOML (default: its file, `profile.source`)."""
     from gridwalk.calibrate.fit import calibrated_profile_text, fit
+    from gridwalk.files import read_text
     from gridwalk.robot import check_profile, parse_profile
 
     if text is None:
         if not profile.source or not Path(profile.source).is_file():
             raise UserError("calibrate_in_twin: the profile has no file to copy; pass its TOML as text")
-        text = Path(profile.source).read_text(encoding="utf-8")
+        text = read_text(profile.source, f"robot profile {profile.source}")
     gait_set = "" if profile.gait_set == profile.gait_set_names[0] else profile.gait_set
     for _ in range(rounds):
         m = measure_in_twin(profile, zero_deg, overrides, forward_calls, turn_calls)
