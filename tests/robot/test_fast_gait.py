@@ -38,25 +38,46 @@ def test_fast_set_keeps_three_feet_down_with_margin(name, margin):
     assert st.keyframe_margin_mm > margin and st.tick_margin_mm > margin
 
 
-def test_body_moves_are_eased_pieces():
+def _body_moves(g):
+    """[(label, [move indices])] of the creep's body moves, each the run of its eased pieces."""
+    out = []
+    for i, lab in enumerate(g.labels):
+        if lab.startswith(("lean", "centre")):
+            if out and out[-1][1][-1] == i - 1 and out[-1][0] == lab:
+                out[-1][1].append(i)
+            else:
+                out.append((lab, [i]))
+    return out
+
+
+def test_body_moves_are_eased_pieces_timed_by_length():
     g = gait(FAST, "forward")
-    assert g.labels.count("lean right") == 6 and g.labels.count("centre") == 3
-    # the pieces of one body move: 1/4, 1/2, 1/4 of the way (cosine ease), each at least its base time
-    centre = [i for i, lab in enumerate(g.labels) if lab == "centre"]
-    x = np.array([g.feet[i - 1, 0, 0] for i in centre] + [g.feet[centre[-1], 0, 0]])
-    step = -np.diff(x)  # feet move back as the body moves forward
-    assert step / step.sum() == pytest.approx([0.25, 0.5, 0.25], abs=0.01)
-    assert (g.ms[centre] >= 100).all()  # 340 ms in pieces of 113 and 114, each lengthened to whole ticks if need be
+    moves = _body_moves(g)
+    assert [lab for lab, _ in moves] == ["lean right", "lean left", "lean right", "lean left", "centre"]
+    assert all(len(ix) == 3 for _, ix in moves)
+    # each body move takes body_move_ms * sqrt(its length / the longest's), up to whole ticks (the same peak
+    # acceleration): the 16 mm first and last 220 ms, the 37 mm leans 340, the 50 mm middle one 380
+    assert [int(g.ms[ix].sum()) for _, ix in moves] == [220, 340, 380, 340, 220]
+    assert (g.ms % FAST.gait.tick_ms == 0).all()  # every piece ends on a whole 20 ms tick (the firmware's)
+    # each piece goes as far as the cosine ease-in / ease-out says at its end time
+    for _, ix in moves:
+        x = np.array([g.feet[ix[0] - 1, 0, 0]] + [g.feet[i, 0, 0] for i in ix])
+        t = np.concatenate([[0], np.cumsum(g.ms[ix])]) / g.ms[ix].sum()
+        step = -np.diff(x)  # feet move back as the body moves forward
+        assert step / step.sum() == pytest.approx(np.diff((1 - np.cos(np.pi * t)) / 2), abs=0.003)
+    # standard and paper keep one linear move of body_move_ms each
+    std = gait(P, "forward")
+    assert all(len(ix) == 1 and std.base_ms[ix[0]] == P.gait.body_move_ms for _, ix in _body_moves(std))
 
 
 def test_fast_set_on_the_paper_route():
     std = gridwalk.run("4x4", seed=0).robot_seconds
     fast = gridwalk.run("4x4", seed=0, gait_set="fast").robot_seconds
     assert std["heading"] == pytest.approx(461.9, abs=0.05)
-    assert gait_duration_s(FAST, "forward") == pytest.approx(4.26)
+    assert gait_duration_s(FAST, "forward") == pytest.approx(4.22)
     assert gait_duration_s(FAST, "turn_left") == pytest.approx(1.84)
-    assert fast["heading"] == pytest.approx(118.8, abs=0.05)  # 24 x 4.26 s + 9 x 1.84 s
-    assert fast["paper"] == pytest.approx(135.4, abs=0.05)
+    assert fast["heading"] == pytest.approx(117.84, abs=0.005)  # 24 x 4.22 s + 9 x 1.84 s
+    assert fast["paper"] == pytest.approx(134.4, abs=0.05)
 
 
 def test_fast_set_walks_in_the_fitted_twin():
@@ -65,11 +86,11 @@ def test_fast_set_walks_in_the_fitted_twin():
 
     r = simulate_calls(FAST, "forward", 3, FITTED)
     assert not r.fell and not any(v["count"] for v in r.faults.values())
-    # bench/bench_fast.py: 115.9 mm and -0.2 deg per call (the first call starts from the settled stand)
-    assert r.dx_mm[1:] == pytest.approx(115.9, abs=3.0)
+    # bench/bench_fast.py: 115.7 mm and +0.02 deg per call (the first call starts from the settled stand)
+    assert r.dx_mm[1:] == pytest.approx(115.7, abs=3.0)
     assert np.abs(r.yaw_deg[1:]).max() < 1.0
     t = simulate_calls(FAST, "turn_left", 2, FITTED)
-    assert not t.fell and t.yaw_deg[1] == pytest.approx(29.6, abs=1.5)  # 3 calls per 90 deg
+    assert not t.fell and t.yaw_deg[1] == pytest.approx(30.0, abs=1.5)  # 3 calls per 90 deg
 
 
 def test_a_segmented_body_move_needs_whole_pieces():

@@ -126,9 +126,12 @@ class _Builder:
         still linear in servo space and is lengthened to the speed limit like any move)."""
         start, end = self.body.copy(), np.array([x, y, yaw], dtype=float)
         ms = self.p.gait.body_move_ms if ms is None else ms
-        for i in range(1, segments + 1):
-            self.body = start + (end - start) * (1 - math.cos(math.pi * i / segments)) / 2
-            self._emit(round(ms * i / segments) - round(ms * (i - 1) / segments), label)
+        # The pieces end on whole servo ticks (the firmware plays whole ticks), the ease sampled at those times.
+        tick = self.p.gait.tick_ms
+        edges = [0] + [tick * round(ms * i / segments / tick) for i in range(1, segments)] + [ms]
+        for t0, t1 in zip(edges, edges[1:]):
+            self.body = start + (end - start) * (1 - math.cos(math.pi * t1 / ms)) / 2
+            self._emit(t1 - t0, label)
 
     def step(self, leg: int, gx: float, gy: float, lift: float | None = None) -> None:
         """Lift, carry to ground position (gx, gy), lower: the paper's three ~100 ms foot sub-moves."""
@@ -167,21 +170,35 @@ def _forward(profile: RobotProfile, yaw_sign: float = 1.0) -> Gait:
         for leg in legs:
             b.step(leg, cx[leg] + ahead + (ca * cx[leg] - sa * cy[leg]), cy[leg] + (sa * cx[leg] + ca * cy[leg]))
 
-    b.body_to(CREEP_BODY[0] * travel, -e, turned(CREEP_BODY[0] * travel), label="lean right", segments=k)
+    at = [(CREEP_BODY[i] * travel, lean) for i, lean in enumerate((-e, +e, -e, +e, 0.0))]
+    ms = _creep_body_ms(g, at)
+    b.body_to(*at[0], turned(at[0][0]), label="lean right", segments=k, ms=ms[0])
     feet_to((LR, LF), 0.5 * s)
-    b.body_to(CREEP_BODY[1] * travel, +e, turned(CREEP_BODY[1] * travel), label="lean left", segments=k)
+    b.body_to(*at[1], turned(at[1][0]), label="lean left", segments=k, ms=ms[1])
     feet_to((RR, RF), s)
-    b.body_to(CREEP_BODY[2] * travel, -e, turned(CREEP_BODY[2] * travel), label="lean right", segments=k)
+    b.body_to(*at[2], turned(at[2][0]), label="lean right", segments=k, ms=ms[2])
     feet_to((LR, LF), 1.5 * s)
-    b.body_to(CREEP_BODY[3] * travel, +e, turned(CREEP_BODY[3] * travel), label="lean left", segments=k)
+    b.body_to(*at[3], turned(at[3][0]), label="lean left", segments=k, ms=ms[3])
     feet_to((RR, RF), 1.5 * s)
-    b.body_to(CREEP_BODY[4] * travel, 0.0, turned(CREEP_BODY[4] * travel), label="centre", segments=k)
+    b.body_to(*at[4], turned(at[4][0]), label="centre", segments=k, ms=ms[4])
     return b.gait("forward")
 
 
-def _turn_left(profile: RobotProfile) -> Gait:
+def _creep_body_ms(g, at) -> list[int]:
+    """The creep's five body-move times: body_move_ms each, or with `body_move_by_distance` body_move_ms for the
+    longest and sqrt(its distance / the longest's) of it for the others, up to whole ticks: an eased move's peak
+    acceleration goes as distance / time^2, so every move then shakes the robot as little as the longest does,
+    and the short ones (the call's first and last, 16 of 50 mm) stop wasting time."""
+    if not g.body_move_by_distance:
+        return [g.body_move_ms] * len(at)
+    d = [math.hypot(x1 - x0, y1 - y0) for (x0, y0), (x1, y1) in zip([(0.0, 0.0)] + at[:-1], at)]
+    longest = max(d)
+    return [int(g.tick_ms * math.ceil(g.body_move_ms * math.sqrt(di / longest) / g.tick_ms - 1e-9)) for di in d]
+
+
+def _turn_left(profile: RobotProfile, angle_deg: float | None = None) -> Gait:
     g = profile.gait
-    f = math.radians(g.turn_angle_deg)
+    f = math.radians(g.turn_angle_deg if angle_deg is None else angle_deg)
     e = g.turn_lean
     b = _Builder(profile)
     # The paper's turn position: each foot at body_radius * (cos, sin)(phi_i + f), phi_i its corner angle.
@@ -283,13 +300,15 @@ def _stand(profile: RobotProfile) -> Gait:
 def _build(profile: RobotProfile) -> dict[str, Gait]:
     fwd = _forward(profile)
     left = _turn_left(profile)
+    # The right turn is the mirror image of a left turn of its own angle (turn_angle_right_deg, default the same).
+    right = left if profile.gait.turn_angle_right_deg is None else _turn_left(profile, profile.gait.turn_angle_right_deg)
     table = {
         "forward": fwd,
         # Reverse is the mirror image of forward, but its correction turns the same way: in the twin a robot's
         # reverse yaw from hip-roll zero errors has the sign of its forward yaw (bench/bench_forward_yaw.py).
         "reverse": _mirror(_forward(profile, -1.0) if profile.gait.forward_yaw_correction_deg else fwd, "reverse", 0),
         "turn_left": left,
-        "turn_right": _mirror(left, "turn_right", 1),
+        "turn_right": _mirror(right, "turn_right", 1),
         "stand": _stand(profile),
     }
     if profile.gait.servo_limits:

@@ -162,6 +162,7 @@ class GaitParams:
     ik: str = "paper"  # which IK turns feet targets into servo angles: "paper" or "exact"
     turn_lean_mm: float | None = None  # lean of the turn gaits (None: lean_mm)
     body_move_segments: int = 1  # forward/reverse body moves in this many eased pieces (1: one linear move)
+    body_move_by_distance: bool = False  # creep body moves timed by their distance (gaits._creep_body_ms)
     touchdown_hold_ms: int = 0  # after each "lower", hold the pose this long: the foot lands before the next lifts
     # Turn structure (gridwalk.robot.gaits._turn_left). None everywhere is the paper's turn as `standard` runs it
     # (and keeps a profile's summary, golden files and tables byte-identical).
@@ -171,6 +172,7 @@ class GaitParams:
     turn_lift_mm: float | None = None  # foot lift of the turn's steps (None: lift_height_mm)
     turn_body_move_ms: int | None = None  # the turn's body moves before lengthening (None: body_move_ms)
     turn_settle_ms: int | None = None  # hold after each of the turn's leans before a foot lifts (None: none)
+    turn_angle_right_deg: float | None = None  # the right turn's f (None: turn_angle_deg, the left turn's mirror)
     # Counter-rotation of every forward call (deg, + = left; reverse turns the same way), the cure for a measured
     # forward yaw (`gridwalk calibrate fit --forward-yaw-deg`); a set's own, never inherited. None: 0, the creep.
     forward_yaw_correction_deg: float | None = None
@@ -682,11 +684,13 @@ def _gait_params(r: _Reader, base: GaitParams | None, ik: str) -> GaitParams:
         turn_lean_mm=turn_lean,
         touchdown_hold_ms=get("touchdown_hold_ms", integer, lo=0, hi=60000, default=0),
         body_move_segments=get("body_move_segments", integer, lo=1, hi=10, default=1),
+        body_move_by_distance=get("body_move_by_distance", r.boolean, default=False),
         turn_pre_rotate=optional("turn_pre_rotate", num, lo=0, hi=1),
         turn_margin_mm=optional("turn_margin_mm", num, lo=0, hi=60),
         turn_lift_mm=optional("turn_lift_mm", num, lo=0, lo_open=True),
         turn_body_move_ms=optional("turn_body_move_ms", integer, lo=1, hi=60000),
         turn_settle_ms=optional("turn_settle_ms", integer, lo=0, hi=60000),
+        turn_angle_right_deg=optional("turn_angle_right_deg", num, lo=0, hi=90, lo_open=True),
         servo_limits=get("servo_limits", r.boolean),
         about=r.string("about", default="") if r.has("about") or base is None else "",
         turn_calls_per_90=(r.integer("turn_calls_per_90_left", lo=1, hi=1000),
