@@ -44,9 +44,18 @@ def test_fit_writes_the_correction_and_it_adds_up(tmp_path, capsys):
     p = load_profile(p2)
     assert p.gait.forward_yaw_correction_deg == -1.8 and p.measured.forward_yaw_deg_per_call == 1.8
     assert p.with_gait_set("paper").gait.forward_yaw_correction_deg is None  # a set's own, never inherited
-    # Measured again with the corrected gait: what is left adds to the correction.
+    # The run is recorded with the correction it was walked with and the one the fit wrote.
+    assert [(r.walked_deg, r.yaw_deg_per_call, r.wrote_deg, r.gait_set) for r in p.measured.yaw_runs] == [
+        (0.0, 1.8, -1.8, "standard")]
+    # Measured again with the corrected gait: the two runs' line (gain (-0.3 - 1.8) / -1.8 = 1.17, shrunk toward
+    # 1 by the staircase's scatter: 1.05) has its zero at -0.9 - 0.75 / 1.05 ...
     rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "-3", profile=p2)
-    assert rc == 0 and _correction(p3)["value"] == -1.5
+    assert rc == 0 and _correction(p3)["value"] == pytest.approx(-1.616, abs=0.001)
+    assert "from the 2 recorded runs" in capsys.readouterr().out
+    assert len(load_profile(p3).measured.yaw_runs) == 2
+    # ... and with --forward-yaw-restart only this run counts: what is left adds to the correction, as one run.
+    rc, p4 = _fit(tmp_path, "p4.toml", "--forward-yaw-deg", "-3", "--forward-yaw-restart", profile=p2)
+    assert rc == 0 and _correction(p4)["value"] == -1.5 and len(load_profile(p4).measured.yaw_runs) == 1
     # Without the flag nothing of it is written.
     rc, plain = _fit(tmp_path, "plain.toml")
     assert rc == 0 and "forward_yaw" not in plain.read_text()

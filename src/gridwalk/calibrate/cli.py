@@ -112,9 +112,8 @@ def _cmd_fit(args) -> int:
         raise UserError(f"--cell-cm: {args.cell_cm!r} is not a positive number")
     cell_mm = profile.cell_size_mm if args.cell_cm is None else 10.0 * args.cell_cm
     actions, cells, heading = _route_of(args.plan)
-    f = fitmod.fit(m, cell_mm, actions, heading, cells, profile.gait.forward_yaw_correction_deg or 0.0)
-    text = fitmod.calibrated_profile_text(read_text(prof_path, f"robot profile {prof_path}"), f, prof_path.name,
-                                          gait_set)
+    f, text = fitmod.fit_profile(profile, read_text(prof_path, f"robot profile {prof_path}"), m, cell_mm,
+                                 prof_path.name, gait_set, actions, heading, cells, args.forward_yaw_restart)
     check_profile(parse_profile(tomllib.loads(text), str(out)))  # the copy must load as a robot profile
     for line in fitmod.describe(f):
         print(line)
@@ -274,6 +273,9 @@ def register(subparsers) -> None:
     f.add_argument("--forward-yaw-deg", type=float, default=None, help="heading change after the forward calls, "
                    "deg (+ = left; two marks, as for the turns): the gait set gets a forward_yaw_correction_deg "
                    "that turns each forward call back by it (default: not measured)")
+    f.add_argument("--forward-yaw-restart", action="store_true", help="start a new record of forward-yaw runs "
+                   "for this gait set (a re-trimmed robot, another floor) instead of using the runs the profile "
+                   "records (default: use them; see README, Calibrating)")
     f.add_argument("--cell-cm", type=float, default=None, help="cell size of the floor, cm (default: the profile's)")
     f.add_argument("--resolution-cm", type=float, default=0.5, help="reading resolution of distances (default 0.5)")
     f.add_argument("--resolution-deg", type=float, default=2.0, help="reading resolution of angles (default 2)")

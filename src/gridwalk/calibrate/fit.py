@@ -97,6 +97,7 @@ class Fit:
     yaw_per_call: float | None = None
     yaw_correction: tuple[float, float] | None = None  # (before, after)
     yaw_capped: bool = False
+    yaw_update: "YawUpdate | None" = None  # how `after` was found (the runs it used, the response gain)
 
     def as_dict(self) -> dict:
         pc = self.per_call
@@ -112,24 +113,94 @@ class Fit:
                           "plan_end_point": self.plan},
             **({} if self.yaw_per_call is None else {"forward_yaw": {
                 "deg_per_call": self.yaw_per_call, "correction_before_deg": self.yaw_correction[0],
-                "forward_yaw_correction_deg": self.yaw_correction[1], "capped": self.yaw_capped}}),
+                "forward_yaw_correction_deg": self.yaw_correction[1], "capped": self.yaw_capped,
+                "runs_used": self.yaw_update.runs, "response_gain": self.yaw_update.gain,
+                "secant_gain": self.yaw_update.secant, "converged": self.yaw_update.converged}}),
         }
 
 
-def yaw_correction(yaw_per_call: float, before: float) -> tuple[float, bool]:
-    """The gait set's new forward-yaw correction (deg per call): the one it was measured with, less the yaw it
-    still showed, capped at +-YAW_CORRECTION_MAX_DEG (a bigger yaw wants trimmed servos); and whether capped."""
+# The forward-yaw update. What a commanded correction c does to the walked yaw y (bench/bench_forward_yaw.py
+# --response, docs/benchmarks.md "Why one round left robot 3 at +0.83"): over -3..+3 deg, every one of ten
+# trimmed twin robots walks y = g c + b + j(c) with g 1.01..1.21 and a deterministic staircase j(c) of
+# 0.20..0.45 deg/call rms (up to 1.0): the PCA9685's whole counts (0.4 deg per count) move in steps as c moves the
+# feet by fractions of a count, and the walked yaw follows the counts (with unrounded counts j is 0.04..0.09).
+# So the slope between two measured runs (1.5 deg apart: 0.14..2.1) says little about g; a line through every
+# measured run with a prior on g (a least-squares line whose slope is shrunk toward YAW_GAIN by how far apart the
+# runs are, against the staircase's scatter and the readings) does, and its zero is the next correction.
+YAW_GAIN = 1.0  # prior response gain: one run gives today's update, c - y
+YAW_GAIN_SIGMA = 0.15  # how far a robot's gain may plausibly be from it (twin, ten robots: 1.01..1.21)
+YAW_GAIN_RANGE = (0.5, 2.0)  # the gain used is clamped to this
+YAW_SCATTER = 0.3  # deg per call: rms of the staircase about the line (twin, ten robots: 0.20..0.45)
+YAW_CONVERGED = 0.3  # deg per call: a run yawing less is kept as it is (README "Calibrating": when to stop)
+
+
+@dataclass(frozen=True)
+class YawUpdate:
+    new: float  # the correction to walk next (deg per call), capped
+    capped: bool
+    gain: float  # the response gain used
+    secant: float | None  # the least-squares slope of the runs alone (None: a single correction walked)
+    runs: int  # measured runs used
+    converged: bool  # the last run yawed less than YAW_CONVERGED: its correction kept
+
+
+def yaw_update(runs, reading: float = 0.0, scatter: float = YAW_SCATTER, gain: float = YAW_GAIN,
+               gain_sigma: float = YAW_GAIN_SIGMA, gain_range=YAW_GAIN_RANGE,
+               converged: float = YAW_CONVERGED) -> YawUpdate:
+    """The next forward-yaw correction from measured runs [(walked correction c_i, yaw per call y_i), ...],
+    oldest first (pure). The last run within +-`converged` keeps its correction. Else a line y = g c + b through
+    the runs: g = (gain / gs^2 + Sxy / s^2) / (1 / gs^2 + Sxx / s^2) (the least-squares slope, shrunk toward the
+    prior `gain` with weight 1 / gs^2 against the runs' spread Sxx over their noise s^2 = scatter^2 +
+    reading^2), clamped to `gain_range`; its zero c = mean(c) - mean(y) / g, capped at +-YAW_CORRECTION_MAX_DEG.
+    One run: c - y / gain (today's update); no noise (s = 0) and two runs: the secant, exactly."""
     from gridwalk.robot.profile import YAW_CORRECTION_MAX_DEG as cap
 
-    want = before - yaw_per_call
+    pts = [(float(c), float(y)) for c, y in runs]
+    if not pts or not all(math.isfinite(c) and math.isfinite(y) for c, y in pts):
+        raise UserError("forward yaw: no finite measured run to update the correction from")
+    c_last, y_last = pts[-1]
+    n = len(pts)
+    cm, ym = sum(c for c, _ in pts) / n, sum(y for _, y in pts) / n
+    sxx = sum((c - cm) ** 2 for c, _ in pts)
+    sxy = sum((c - cm) * (y - ym) for c, y in pts)
+    secant = sxy / sxx if sxx > 1e-12 else None
+    noise2 = scatter ** 2 + reading ** 2
+    if secant is None:
+        g = gain
+    elif noise2 <= 0.0:
+        g = secant
+    else:
+        g = (gain / gain_sigma ** 2 + sxy / noise2) / (1.0 / gain_sigma ** 2 + sxx / noise2)
+    g = min(max(g, gain_range[0]), gain_range[1])
+    if abs(y_last) < converged:
+        return YawUpdate(round(c_last, 4) + 0.0, False, g, secant, n, True)
+    want = cm - ym / g
     new = max(-cap, min(cap, want))
-    return round(new, 4) + 0.0, new != want
+    return YawUpdate(round(new, 4) + 0.0, new != want, g, secant, n, False)
+
+
+def yaw_record(profile, gait_set_name: str, restart: bool = False) -> list:
+    """The forward-yaw runs recorded in the profile's [calibration] for gait set `gait_set_name` (the selected
+    set's name), oldest first, checked against the correction the set carries now: the last run's fit must have
+    written it (else the record describes another correction: one `error:`). `restart`: none."""
+    m = profile.measured
+    runs = [] if restart or m is None else [r for r in m.yaw_runs if r.gait_set == gait_set_name]
+    if runs:
+        now = profile.gait.forward_yaw_correction_deg or 0.0
+        last = runs[-1]
+        if abs(now - last.wrote_deg) > 1e-6:
+            raise UserError(f"robot profile {profile.source}: gait set {gait_set_name!r} has "
+                            f"forward_yaw_correction_deg {now:+g}, but its last recorded run ({last.on}) wrote "
+                            f"{last.wrote_deg:+g}: the record is not this correction's (edited by hand?); give the "
+                            "profile the fit wrote, or --forward-yaw-restart to start a new record")
+    return runs
 
 
 def fit(m: Measurements, cell_mm: float, route=PAPER_ROUTE, heading: str = "Down", cells=None,
-        yaw_correction_deg: float = 0.0) -> Fit:
+        yaw_correction_deg: float = 0.0, yaw_runs=()) -> Fit:
     """The whole call counts the measurements give, and what rounding leaves (pure). `yaw_correction_deg`: the
-    forward-yaw correction of the gait set the run was walked with (what a measured forward yaw adds to)."""
+    forward-yaw correction of the gait set the run was walked with; `yaw_runs`: the earlier measured runs
+    [(walked correction, yaw per call), ...] of that set (`yaw_record`), which the update uses with this one."""
     m = m.checked()
     if not (math.isfinite(cell_mm) and cell_mm > 0):
         raise UserError(f"--cell-cm: {cell_mm / 10!r} is not a positive number")
@@ -139,14 +210,16 @@ def fit(m: Measurements, cell_mm: float, route=PAPER_ROUTE, heading: str = "Down
     mult = whole_calls(per_cell)
     turns = (whole_calls(per_90[0]), whole_calls(per_90[1]))
     plan = plan_end_points(route, mult, turns, pc, cell_mm, heading, cells)
-    yaw = corr = None
+    yaw = corr = up = None
     capped = False
     if m.forward_yaw_deg is not None:
         yaw = m.forward_yaw_deg / m.forward_calls
-        after, capped = yaw_correction(yaw, yaw_correction_deg)
-        corr = (yaw_correction_deg, after)
+        # The reading's error per call (uniform over the resolution), for the runs' weight against the prior.
+        up = yaw_update([*yaw_runs, (yaw_correction_deg, yaw)],
+                        reading=m.resolution_deg / m.forward_calls / math.sqrt(12.0))
+        corr, capped = (yaw_correction_deg, up.new), up.capped
     return Fit(m, pc, cell_mm, per_cell, mult, per_90, turns, mult * pc.forward_mm - cell_mm,
-               (turns[0] * pc.left_deg - 90.0, turns[1] * pc.right_deg - 90.0), plan, yaw, corr, capped)
+               (turns[0] * pc.left_deg - 90.0, turns[1] * pc.right_deg - 90.0), plan, yaw, corr, capped, up)
 
 
 def route_cells(route, start=(0, 0)) -> list[tuple[int, int]]:
@@ -191,9 +264,22 @@ def describe(f: Fit) -> list[str]:
                      "corrects it, so it stays in the end-point error")
     if f.yaw_per_call is not None:
         before, after = f.yaw_correction
+        up = f.yaw_update
+        if up.converged:
+            how = (f"within +-{YAW_CONVERGED:g} deg per call: forward_yaw_correction_deg kept at {after:+.3f}; "
+                   "converged, no further run needed")
+        else:
+            how = (f"forward_yaw_correction_deg {after:+.3f} (was {before:+.3f}): each forward call turns back "
+                   "by that much")
+            if up.runs > 1:
+                sec = "one correction walked" if up.secant is None else f"the runs alone say {up.secant:.2f}"
+                how += (f"; from the {up.runs} recorded runs of this gait set: a line with response gain "
+                        f"{up.gain:.2f} ({sec}; shrunk toward {YAW_GAIN:g}, clamped to {YAW_GAIN_RANGE[0]:g}.."
+                        f"{YAW_GAIN_RANGE[1]:g})")
+            how += (f"; walk the calibration run again with the profile written and fit it with it (--profile) "
+                    f"until the forward yaw is within +-{YAW_CONVERGED:g} deg per call")
         lines.append(f"forward yaw: {f.yaw_per_call:+.3f} deg per call ({m.forward_calls} calls turned "
-                     f"{m.forward_yaw_deg:+g} deg, + = left) -> forward_yaw_correction_deg {after:+.3f} "
-                     f"(was {before:+.3f}): each forward call turns back by that much"
+                     f"{m.forward_yaw_deg:+g} deg, + = left) -> " + how
                      + (" -- CAPPED: the robot yaws more than a correction should cure; trim its hip-roll "
                         "servos (gridwalk robot trim) and measure again" if f.yaw_capped else ""))
     p = f.plan
@@ -233,15 +319,39 @@ def yaw_value(f: Fit) -> dict:
 
     before, after = f.yaw_correction
     on = f.m.on or date.today().isoformat()
+    up = f.yaw_update
+    if up.converged:
+        how = f"kept: the {f.yaw_per_call:+.3f} deg per forward call measured with it is within +-{YAW_CONVERGED:g}"
+    elif up.runs == 1:
+        how = f"{before:+g} deg per call less the {f.yaw_per_call:+.3f} deg per forward call measured"
+    else:
+        how = (f"zero of a line through the {up.runs} runs in [calibration] forward_yaw_runs (response gain "
+               f"{up.gain:.3f}), the last {f.yaw_per_call:+.3f} deg per forward call with {before:+g}")
     return {"value": after, "range": [-cap, cap], "source": (
-        f"gridwalk calibrate fit {on}: {before:+g} deg per call less the {f.yaw_per_call:+.3f} deg per forward "
-        f"call measured" + (f", capped at +-{cap:g}" if f.yaw_capped else ""))}
+        f"gridwalk calibrate fit {on}: {how}" + (f", capped at +-{cap:g}" if f.yaw_capped else ""))}
 
 
-def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "") -> str:
+def yaw_runs_value(f: Fit, old_runs, gait_set_name: str) -> dict:
+    """[calibration] forward_yaw_runs: the recorded runs (every gait set's, `old_runs` of the profile) and this
+    fit's, oldest first."""
+    on = f.m.on or date.today().isoformat()
+    rows = [{"on": r.on, "gait_set": r.gait_set, "calls": r.calls, "walked_deg": r.walked_deg,
+             "yaw_deg_per_call": r.yaw_deg_per_call, "wrote_deg": r.wrote_deg} for r in old_runs]
+    rows.append({"on": on, "gait_set": gait_set_name, "calls": f.m.forward_calls,
+                 "walked_deg": _num(f.yaw_correction[0]), "yaw_deg_per_call": _num(f.yaw_per_call),
+                 "wrote_deg": _num(f.yaw_correction[1])})
+    return {"value": rows[-100:], "source": (
+        "gridwalk calibrate fit: every measured forward-yaw run, oldest first: the gait set's "
+        "forward_yaw_correction_deg walked, the yaw per forward call measured (+ = left) and the correction the "
+        "fit wrote; the next fit of that set uses them all")}
+
+
+def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "", yaw_runs=(),
+                      set_name: str = "") -> str:
     """The new [calibration] table as TOML text, every value with its source (and the range its reading
     allows, for the measured ones). Keys of the old table this module does not write are kept. Measured with
-    another gait set than the default (`gait_set`), the counts go to that set's table and these keep theirs."""
+    another gait set than the default (`gait_set`), the counts go to that set's table and these keep theirs.
+    A measured forward yaw appends its run to `yaw_runs` (the record kept) as gait set `set_name`'s."""
     from gridwalk.robot.profile import _toml_key, _toml_value
 
     m, pc, on = f.m, f.per_call, f.m.on or date.today().isoformat()
@@ -272,7 +382,8 @@ def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "") -
             "range": [_num((m.forward_yaw_deg - rd) / n_f), _num((m.forward_yaw_deg + rd) / n_f)],
             "source": f"measured {on}: {n_f} forward calls turned the heading {m.forward_yaw_deg:+g} deg "
                       f"(+ = left, read to {rd:g} deg), with a forward_yaw_correction_deg of "
-                      f"{f.yaw_correction[0]:+g}"}}),
+                      f"{f.yaw_correction[0]:+g}"},
+            "forward_yaw_runs": yaw_runs_value(f, yaw_runs, set_name or gait_set)}),
         "measured_on": on,
         "measured_calls": {"value": [n_f, n_l, n_r], "source": "forward, left and right calls of the run measured"},
         **({"measured_gait_set": gait_set} if gait_set else {}),
@@ -309,7 +420,8 @@ def _set_counts(text: str, section: str, values: dict) -> str | None:
     return "\n".join(lines)
 
 
-def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str = "") -> str:
+def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str = "", yaw_runs=(),
+                            set_name: str = "") -> str:
     """The input profile's text with [calibration] replaced (comments and layout elsewhere kept), and, for a
     fit of a named gait set other than the default, its counts in [gait.sets.NAME]. Checked by parsing:
     everything else must read back equal, else the whole document is re-serialised."""
@@ -318,7 +430,7 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
 
     data = tomllib.loads(text)
     old = data.get("calibration", {})
-    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name, gait_set)
+    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name, gait_set, yaw_runs, set_name)
     if gait_set:
         counted = _set_counts(text, f"gait.sets.{gait_set}", count_values(f))
         if counted is None:
@@ -358,6 +470,20 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
         new = profile_toml(want) + "\n" + table
     stamp = f"{MARK} {source_name} calibrated on {f.m.on or date.today().isoformat()} by `gridwalk calibrate fit`\n"
     return stamp + new
+
+
+def fit_profile(profile, text: str, m: Measurements, cell_mm: float, source_name: str, gait_set: str = "",
+                route=PAPER_ROUTE, heading: str = "Down", cells=None, restart: bool = False) -> tuple[Fit, str]:
+    """`gridwalk calibrate fit` on a loaded profile (the gait set walked selected) and its TOML text: the fit
+    (with the forward-yaw runs the profile records for that set, unless `restart`) and the calibrated text.
+    The one code path of the CLI and of a calibration walked in the twin (calibrate.twin_robot)."""
+    name = profile.gait_set
+    runs = yaw_record(profile, name, restart) if m.forward_yaw_deg is not None else []
+    f = fit(m, cell_mm, route, heading, cells, profile.gait.forward_yaw_correction_deg or 0.0,
+            [(r.walked_deg, r.yaw_deg_per_call) for r in runs])
+    old = profile.measured.yaw_runs if profile.measured is not None else ()
+    keep = [r for r in old if not (restart and r.gait_set == name)]
+    return f, calibrated_profile_text(text, f, source_name, gait_set, keep, name)
 
 
 def check_out(profile_in: Path, out: Path, tool: str = "calibrate fit") -> None:

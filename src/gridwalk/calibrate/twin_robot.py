@@ -52,9 +52,10 @@ def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, for
                       turn_calls: int | None = None, rounds: int = 1, text: str | None = None):
     """The profile as `gridwalk calibrate fit` would write it after a calibration run of this twin robot
     (servo zero errors `zero_deg`, `[twin]` overrides), with the same gait set selected. `rounds` > 1 walks the
-    run again with the calibrated profile and fits again (the correction adds up, as a user re-measuring does).
+    run again with the calibrated profile and fits that (with the runs it records, as a user's second fit
+    does): at most `rounds` runs, stopping once a fit says the forward yaw converged (README, Calibrating).
     `text`: the profile's TOML (default: its file, `profile.source`)."""
-    from gridwalk.calibrate.fit import calibrated_profile_text, fit
+    from gridwalk.calibrate.fit import fit_profile
     from gridwalk.files import read_text
     from gridwalk.robot import check_profile, parse_profile
 
@@ -65,9 +66,11 @@ def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, for
     gait_set = "" if profile.gait_set == profile.gait_set_names[0] else profile.gait_set
     for _ in range(rounds):
         m = measure_in_twin(profile, zero_deg, overrides, forward_calls, turn_calls)
-        f = fit(m, profile.cell_size_mm, yaw_correction_deg=profile.gait.forward_yaw_correction_deg or 0.0)
-        text = calibrated_profile_text(text, f, Path(profile.source or "profile").name, gait_set)
+        f, text = fit_profile(profile, text, m, profile.cell_size_mm, Path(profile.source or "profile").name,
+                              gait_set)
         profile = check_profile(parse_profile(tomllib.loads(text), profile.source)).with_gait_set(profile.gait_set)
+        if f.yaw_update is not None and f.yaw_update.converged:
+            break
     return profile
 
 

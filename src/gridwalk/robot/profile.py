@@ -205,6 +205,23 @@ class Board:
 
 
 @dataclass(frozen=True)
+class YawRun:
+    """One measured calibration run of the forward yaw (`[calibration] forward_yaw_runs`, written by `gridwalk
+    calibrate fit`): the gait set's forward_yaw_correction_deg it was walked with, the yaw per forward call it
+    showed (+ = left) and the correction the fit then wrote; the next fit uses them all (calibrate.fit.yaw_update)."""
+
+    on: str  # ISO date of the run
+    gait_set: str  # the gait set it was walked with (its name)
+    calls: int  # forward calls measured
+    walked_deg: float
+    yaw_deg_per_call: float
+    wrote_deg: float
+
+
+YAW_RUN_KEYS = ("on", "gait_set", "calls", "walked_deg", "yaw_deg_per_call", "wrote_deg")
+
+
+@dataclass(frozen=True)
 class Measured:
     """Per-call figures measured on the real floor ([calibration], written by `gridwalk calibrate fit`); their
     sources and ranges are in the profile's provenance ("calibration.forward_mm_per_call")."""
@@ -217,6 +234,7 @@ class Measured:
     calls: tuple[int, int, int] = (0, 0, 0)  # forward, left and right calls measured (0: not stated)
     gait_set: str = ""  # the gait set they were measured with ("": the profile's default set)
     forward_yaw_deg_per_call: float | None = None  # heading change per forward call, + = left (None: not measured)
+    yaw_runs: tuple[YawRun, ...] = ()  # every forward-yaw run measured so far, oldest first
 
     @property
     def forward_calls(self) -> int:
@@ -724,15 +742,45 @@ def _measured(c: _Reader) -> Measured | None:
             raise c.fail("measured_calls", f"must be [forward, left, right] whole numbers of calls, got {calls!r}")
         calls = tuple(calls)
     gait_set = c.string("measured_gait_set") if "measured_gait_set" in c.t else ""
+    runs = _yaw_runs(c) if "forward_yaw_runs" in c.t else ()
     missing = [k for k, v in got.items() if v is None]
     if len(missing) == len(MEASURED_FIELDS):
-        if lateral is not None or yaw is not None or date or any(calls) or gait_set:
+        if lateral is not None or yaw is not None or date or any(calls) or gait_set or runs:
             raise c.fail(missing[0], "is missing (the measured figures come together)")
         return None
     if missing:
         raise c.fail(missing[0], "is missing (the measured figures come together)")
     return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
-                    lateral or 0.0, date, calls, gait_set, yaw)
+                    lateral or 0.0, date, calls, gait_set, yaw, runs)
+
+
+def _yaw_runs(c: _Reader) -> tuple[YawRun, ...]:
+    """[calibration] forward_yaw_runs: a list of { on, gait_set, calls, walked_deg, yaw_deg_per_call, wrote_deg }."""
+    rows = c.raw("forward_yaw_runs")
+    if not isinstance(rows, list) or not rows or len(rows) > 100:
+        raise c.fail("forward_yaw_runs", f"must be a list of 1..100 measured runs, got {rows!r}"[:200])
+    out = []
+    for i, r in enumerate(rows):
+        key = f"forward_yaw_runs[{i}]"
+        if not isinstance(r, dict) or set(r) != set(YAW_RUN_KEYS):
+            raise c.fail(key, f"must be a table of {', '.join(YAW_RUN_KEYS)}, got {r!r}"[:200])
+        on, name, calls = r["on"], r["gait_set"], r["calls"]
+        on = on.isoformat() if hasattr(on, "isoformat") else on
+        if not (isinstance(on, str) and re.fullmatch(r"\d{4}-\d{2}-\d{2}", on)):
+            raise c.fail(key + ".on", f"must be a date YYYY-MM-DD, got {on!r}")
+        if not (isinstance(name, str) and _SET_NAME.fullmatch(name)):
+            raise c.fail(key + ".gait_set", f"must be a gait set name, got {name!r}")
+        if isinstance(calls, bool) or not isinstance(calls, int) or not 1 <= calls <= 1000:
+            raise c.fail(key + ".calls", f"must be a whole number of calls 1..1000, got {calls!r}")
+        nums = []
+        for k, hi in (("walked_deg", YAW_CORRECTION_MAX_DEG), ("yaw_deg_per_call", 180.0 / calls),
+                      ("wrote_deg", YAW_CORRECTION_MAX_DEG)):
+            v = r[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > hi:
+                raise c.fail(f"{key}.{k}", f"must be a number within +-{hi:g} deg, got {v!r}")
+            nums.append(float(v))
+        out.append(YawRun(on, name, calls, *nums))
+    return tuple(out)
 
 
 def read_profile(path: str | Path | None = None) -> RobotProfile:

@@ -1,0 +1,133 @@
+"""The forward-yaw update from several measured runs (`calibrate.fit.yaw_update`) on plain numbers, and the
+record of runs a calibrated profile carries (`[calibration] forward_yaw_runs`): used by the next fit, refused
+with one `error:` line when it is malformed or does not describe the profile's correction."""
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from gridwalk.calibrate.fit import YAW_CONVERGED, yaw_update
+from gridwalk.cli import main
+from gridwalk.robot import load_profile
+
+RUN = ["--forward-cm", "50", "--forward-calls", "10", "--left-deg", "100", "--left-calls", "10",
+       "--right-deg", "95", "--right-calls", "10", "--date", "2026-12-15"]
+
+
+def _walk(c, gain=0.5, b=1.66):
+    """A linear robot: yaw per call for correction c."""
+    return gain * c + b
+
+
+def test_two_rounds_converge_on_a_linear_robot_of_gain_one_half():
+    b = 1.2  # yaw per call with no correction
+    runs = [(0.0, _walk(0.0, b=b))]
+    c1 = yaw_update(runs, scatter=0.0).new  # one run: today's c - y
+    assert c1 == pytest.approx(-1.2)
+    runs.append((c1, _walk(c1, b=b)))  # the second run yaws +0.6: half answered
+    up = yaw_update(runs, scatter=0.0)  # exact readings: the secant
+    assert up.gain == pytest.approx(0.5) and up.secant == pytest.approx(0.5) and up.runs == 2
+    assert up.new == pytest.approx(-2.4, abs=1e-4) and abs(_walk(up.new, b=b)) < 1e-3 and not up.capped
+    # Robot 3's figures on a linear robot of gain 1/2 want -3.32: capped at -3.
+    runs = [(0.0, 1.66), (-1.66, _walk(-1.66))]
+    up = yaw_update(runs, scatter=0.0)
+    assert up.capped and up.new == -3.0
+
+
+def test_with_the_staircases_scatter_the_gain_is_shrunk_toward_one():
+    # Robot 3 of bench_fast --calibrated: +1.66 with none, +0.85 with -1.66 (runs alone: gain 0.49).
+    up = yaw_update([(0.0, 1.66), (-1.66, 0.85)])
+    assert up.secant == pytest.approx(0.488, abs=1e-3) and 0.8 < up.gain < 0.95
+    assert up.new == pytest.approx(-0.83 - 1.255 / up.gain, abs=1e-3)
+
+
+@pytest.mark.parametrize("c, y", [(0.0, 1.8), (-1.2, 0.7), (2.0, -0.9), (0.0, -0.31)])
+def test_one_run_is_todays_update(c, y):
+    up = yaw_update([(c, y)])
+    assert up.new == pytest.approx(round(c - y, 4)) and up.gain == 1.0 and up.secant is None and up.runs == 1
+
+
+def test_a_run_within_the_threshold_keeps_its_correction():
+    up = yaw_update([(0.0, 1.66), (-1.9, YAW_CONVERGED - 0.01)])
+    assert up.converged and up.new == -1.9
+    assert not yaw_update([(0.0, 1.66), (-1.9, YAW_CONVERGED)]).converged
+
+
+def test_the_gain_is_clamped_and_the_result_capped():
+    # Runs that say the robot barely answers (gain 0.1): without scatter the gain is clamped to 0.5.
+    up = yaw_update([(0.0, 1.0), (-1.0, 0.9)], scatter=0.0)
+    assert up.secant == pytest.approx(0.1) and up.gain == 0.5
+    assert up.new == pytest.approx(-0.5 - 0.95 / 0.5) and not up.capped
+    # ... or a gain of 10: clamped to 2.
+    assert yaw_update([(0.0, 1.0), (-0.1, 0.0)], scatter=0.0, converged=0.0).gain == 2.0
+    # A wrong-signed answer (the yaw grew when corrected) is clamped to the smallest gain, never reversed.
+    assert yaw_update([(0.0, 1.0), (-1.0, 1.5)], scatter=0.0).gain == 0.5
+    up = yaw_update([(0.0, 2.5), (-2.5, 1.5)], scatter=0.0)
+    assert up.capped and up.new == -3.0
+    up = yaw_update([(0.0, -2.9), (2.9, -1.0)])
+    assert up.capped and up.new == 3.0
+
+
+def test_the_same_correction_walked_twice_averages_its_readings():
+    up = yaw_update([(-1.0, 0.6), (-1.0, 0.4)])
+    assert up.secant is None and up.gain == 1.0 and up.new == pytest.approx(-1.5)
+
+
+def _fit(tmp_path, name, *extra, profile=None):
+    out = tmp_path / name
+    argv = ["calibrate", "fit", *RUN, *extra, "--out", str(out)] + (["--profile", str(profile)] if profile else [])
+    return main(argv), out
+
+
+def test_the_second_fit_uses_the_recorded_run(tmp_path, capsys):
+    rc, p2 = _fit(tmp_path, "p2.toml", "--forward-yaw-deg", "16.6")
+    assert rc == 0
+    t = tomllib.loads(p2.read_text())["calibration"]["forward_yaw_runs"]
+    assert t["value"] == [{"on": "2026-12-15", "gait_set": "standard", "calls": 10, "walked_deg": 0.0,
+                           "yaw_deg_per_call": 1.66, "wrote_deg": -1.66}]
+    rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "8.5", profile=p2)
+    out = capsys.readouterr().out
+    assert rc == 0 and "from the 2 recorded runs of this gait set" in out and "walk the calibration run again" in out
+    p = load_profile(p3)
+    want = yaw_update([(0.0, 1.66), (-1.66, 0.85)], reading=2.0 / 10 / 12 ** 0.5).new
+    assert p.gait.forward_yaw_correction_deg == pytest.approx(want)
+    assert [r.walked_deg for r in p.measured.yaw_runs] == [0.0, -1.66]
+    # A third run within the threshold: kept, converged.
+    rc, p4 = _fit(tmp_path, "p4.toml", "--forward-yaw-deg", "2", profile=p3)
+    assert rc == 0 and "converged, no further run needed" in capsys.readouterr().out
+    assert load_profile(p4).gait.forward_yaw_correction_deg == pytest.approx(want)
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+
+
+@pytest.mark.parametrize("old, new, says", [
+    ("wrote_deg = -1.66", "wrote_deg = -1.5", "the record is not this correction's"),  # edited correction
+    ('walked_deg = 0.0', 'walked_deg = "x"', "walked_deg must be a number"),
+    ('walked_deg = 0.0', 'walked_deg = 7.0', "walked_deg must be a number within +-3"),
+    ('on = "2026-12-15"', 'on = "yesterday"', ".on must be a date"),
+    ('calls = 10, ', '', "must be a table of on, gait_set, calls"),
+    ('gait_set = "standard"', 'gait_set = "no such"', "gait_set must be a gait set name"),
+])
+def test_a_bad_or_inconsistent_record_is_one_error(tmp_path, capsys, old, new, says):
+    rc, p2 = _fit(tmp_path, "p2.toml", "--forward-yaw-deg", "16.6")
+    assert rc == 0
+    capsys.readouterr()
+    _edit(p2, old, new)
+    rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "8.5", profile=p2)
+    err = capsys.readouterr().err
+    assert rc == 2 and not p3.exists()
+    assert err.startswith("error: ") and says in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_edited_correction_is_refused_and_restart_starts_anew(tmp_path, capsys):
+    rc, p2 = _fit(tmp_path, "p2.toml", "--forward-yaw-deg", "16.6")
+    _edit(p2, "forward_yaw_correction_deg = { value = -1.66", "forward_yaw_correction_deg = { value = -1.0")
+    rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "8.5", profile=p2)
+    assert rc == 2 and not p3.exists() and "edited by hand?" in capsys.readouterr().err
+    rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "8.5", "--forward-yaw-restart", profile=p2)
+    assert rc == 0 and load_profile(p3).gait.forward_yaw_correction_deg == pytest.approx(-1.85)
+    assert [r.walked_deg for r in load_profile(p3).measured.yaw_runs] == [-1.0]
