@@ -1,6 +1,6 @@
 """A gait set on the paper route in the fitted twin (issue 14, part 6). Not a test:
-`.venv/bin/python bench/bench_fast.py [--gait-set fast] [--calibrated | --vary run|start|robot] [--trials 100]
-[--seed 1]`.
+`.venv/bin/python bench/bench_fast.py [--gait-set fast] [--calibrated [--rounds R] | --vary run|start|robot]
+[--robot-seed N-M] [--trials 100] [--seed 1]`.
 
 1. the fitted twin: the shipped profile's [twin] with the values `gridwalk calibrate twin` fits to the paper's
    figures (`calibrate fit --forward-cm 50 --forward-calls 10 --left-deg 100 --left-calls 10 --right-deg 95
@@ -13,7 +13,8 @@
    differs between trials chosen by `--vary` (see `trial_setup`): `run` (one trimmed fitted robot walked
    many times with the nominal twin's counts), `start`, or `robot` (other robots built from the same parts);
 5. `--calibrated` (the headline as a user gets it, `calibrated`): each trimmed robot on its own floor calibrated in
-   the twin (`calibrate_in_twin`: counts and forward yaw correction), then the route walked with its own plan.
+   the twin (`calibration_rounds`: counts and forward yaw correction, at most `--rounds` runs as README's
+   "Calibrating" says), then the route walked with its own plan; the walked yaw per call after each run.
 `--json OUT` writes every figure. The figures in docs/benchmarks.md ("The fast gait set") come from this script.
 """
 
@@ -210,16 +211,24 @@ def evaluate(profile, overrides: dict, *, trials: int = 100, seed: int = 0, jobs
     return res
 
 
+def walked_yaw(profile, overrides: dict, zero, calls: int = 4) -> float:
+    """Yaw per forward call (deg, mean of calls 2..) of one twin robot walking `profile`."""
+    from gridwalk.sim.trials import simulate_calls
+
+    return float(simulate_calls(profile, "forward", calls, overrides, zero_deg=zero).yaw_deg[1:].mean())
+
+
 def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, seed: int = 1, jobs: int = 2,
-               trim_sigma: float = 1.0, progress=None) -> list[dict]:
+               trim_sigma: float = 1.0, rounds: int = 1, progress=None) -> list[dict]:
     """What a user does, per drawn robot: the robot is trimmed (residual zero errors N(0, trim_sigma), drawn once)
     and stands on its floor (friction drawn once from its range); its calibration run is walked in the twin and
-    fitted by `calibrate fit`'s code (`calibrate_in_twin`: counts and the forward yaw correction); the paper
+    fitted by `calibrate fit`'s code (`calibration_rounds`: counts and the forward yaw correction; at most `rounds`
+    runs, each further one walked with the previous fit's profile and fitted with the runs it records); the paper
     route is planned with that calibrated profile as `gridwalk run` would (error-diffused counts from its
     measured per-call figures, heading mode) and walked `trials` times, only the start placement varying."""
     import numpy as np
 
-    from gridwalk.calibrate.twin_robot import calibrate_in_twin
+    from gridwalk.calibrate.twin_robot import calibration_rounds
     from gridwalk.grid import ACTIONS
     from gridwalk.motion import plan_motion
     from gridwalk.pipeline import per_call_figures
@@ -237,17 +246,26 @@ def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, 
         mu = float(np.random.default_rng([k, 15]).uniform(lo, hi))
         over = {**overrides, "friction": mu}
         t0 = time.perf_counter()
-        cal = calibrate_in_twin(profile, zero, over)
+        history = [{"round": 0, "correction_deg": profile.gait.forward_yaw_correction_deg or 0.0,
+                    "walked_yaw_deg_per_call": walked_yaw(profile, over, zero)}]
+        for i, (cal, f) in enumerate(calibration_rounds(profile, zero, over, rounds=rounds), 1):
+            up = f.yaw_update
+            history[-1]["measured_yaw_deg_per_call"] = f.yaw_per_call
+            history.append({"round": i, "correction_deg": cal.gait.forward_yaw_correction_deg or 0.0,
+                            "walked_yaw_deg_per_call": walked_yaw(cal, over, zero),
+                            "gain": up.gain, "converged": up.converged, "best_of_runs": up.best})
         pc = per_call_figures(cal)
         steps = plan_motion(ids, forward_multiplier=cal.forward_multiplier, turn_calls=tuple(cal.turn_calls_per_90),
                             mode="heading", heading=heading, counts="diffused" if pc else "fixed", per_call=pc,
                             cell_mm=cal.cell_size_mm)
         tr = run_trials(cal, [s.as_dict() for s in steps], rows, heading, n=trials, seed=seed, overrides=over,
-                        jobs=jobs, fixed=physical, zero_deg=zero, progress=progress)
+                        jobs=jobs, fixed=physical, zero_deg=zero, progress=progress) if trials else {
+            "n": 0, "outcomes": {"reached_goal": None}, "end_error_cm": None}
         out.append({"robot": k, "gait_set": profile.gait_set, "friction": round(mu, 3),
                     "zero_deg": [round(float(v), 3) for v in zero],
                     "forward_multiplier": cal.forward_multiplier, "turn_calls_per_90": list(cal.turn_calls_per_90),
                     "forward_yaw_correction_deg": cal.gait.forward_yaw_correction_deg,
+                    "rounds": rounds, "runs": len(history) - 1, "yaw_rounds": history,
                     "counts": [[s.primitive, s.count] for s in steps], "robot_s": plan_duration_s(cal, steps),
                     "n": tr["n"], "seed": seed, "reached": tr["outcomes"]["reached_goal"], "outcomes": tr["outcomes"],
                     "falls": tr["outcomes"].get("fell", 0), "end_error_cm": tr["end_error_cm"],
@@ -259,12 +277,20 @@ def describe_calibrated(rows: list[dict]) -> list[str]:
     lines = []
     for r in rows:
         c = r["forward_yaw_correction_deg"]
-        lines.append(f"  {r['gait_set']} robot {r['robot']} (friction {r['friction']:.2f}, worst zero error "
-                     f"{max(abs(v) for v in r['zero_deg']):.2f} deg): calibrated multiplier {r['forward_multiplier']}, "
-                     f"turns {r['turn_calls_per_90'][0]}/{r['turn_calls_per_90'][1]}, yaw correction "
-                     f"{0.0 if c is None else c:+.2f} deg/call, route {r['robot_s']:.1f} s: reached {r['reached']} / "
-                     f"{r['n']} (seed {r['seed']}), falls {r['falls']}, outcomes {r['outcomes']}, end error "
-                     f"{r['end_error_cm']['mean']:.1f} / {r['end_error_cm']['max']:.1f} cm, {r['wall_s']:.0f} s wall")
+        if "yaw_rounds" in r:
+            lines.append(f"  {r['gait_set']} robot {r['robot']}: walked yaw per forward call by run (correction): " +
+                         ", ".join(f"{h['walked_yaw_deg_per_call']:+.2f} ({h['correction_deg']:+.2f})"
+                                   for h in r["yaw_rounds"]) + f" after 0..{r['runs']} of at most {r['rounds']} runs")
+        head = (f"  {r['gait_set']} robot {r['robot']} (friction {r['friction']:.2f}, worst zero error "
+                f"{max(abs(v) for v in r['zero_deg']):.2f} deg): calibrated multiplier {r['forward_multiplier']}, "
+                f"turns {r['turn_calls_per_90'][0]}/{r['turn_calls_per_90'][1]}, yaw correction "
+                f"{0.0 if c is None else c:+.2f} deg/call, route {r['robot_s']:.1f} s")
+        if not r["n"]:
+            lines.append(head + f": no trials, {r['wall_s']:.0f} s wall")
+            continue
+        lines.append(head + f": reached {r['reached']} / {r['n']} (seed {r['seed']}), falls {r['falls']}, outcomes "
+                     f"{r['outcomes']}, end error {r['end_error_cm']['mean']:.1f} / {r['end_error_cm']['max']:.1f} cm, "
+                     f"{r['wall_s']:.0f} s wall")
     return lines
 
 
@@ -305,6 +331,18 @@ def describe(r: dict) -> list[str]:
     return lines
 
 
+def _seeds(text: str) -> list[int]:
+    """`--robot-seed` N or N-M (inclusive)."""
+    lo, _, hi = text.partition("-")
+    try:
+        a, b = int(lo), int(hi or lo)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not N or N-M") from None
+    if a < 0 or b < a:
+        raise argparse.ArgumentTypeError(f"{text!r}: want 0 <= N <= M")
+    return list(range(a, b + 1))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gait-set", action="append", help="gait set(s) to evaluate (default: fast)")
@@ -322,13 +360,19 @@ def main() -> int:
                          "start (the fitted robot without zero errors, start only), robot (other robots of the same parts)")
     ap.add_argument("--trim-sigma", type=float, default=1.0,
                     help="--vary run: residual zero error sigma after trimming (deg), drawn once (default 1)")
-    ap.add_argument("--robot-seed", type=int, action="append",
-                    help="--vary run: which trimmed robot(s) (default 0)")
+    ap.add_argument("--robot-seed", type=_seeds, action="append",
+                    help="which trimmed robot(s): N or N-M, repeatable (--vary run: default 0; --calibrated: 0-4)")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="--calibrated: calibration runs at most per robot, each further one walked with the previous "
+                         "fit's profile and fitted with the runs it records (default 1); stops when a fit converges")
     ap.add_argument("--zero-sigma", type=float, default=None,
                     help="servo zero error sigma (deg) of the trials instead of [twin]'s (a trimmed robot: about 1)")
     ap.add_argument("--vary-fitted", action="store_true", help="draw the fitted [twin] values from their ranges too")
     ap.add_argument("--json", default=None, help="write the figures here")
     args = ap.parse_args()
+    args.robot_seed = [k for ks in args.robot_seed for k in ks] if args.robot_seed else None
+    if args.rounds < 1:
+        ap.error("--rounds: want >= 1")
 
     from gridwalk.robot import load_profile
 
@@ -340,7 +384,8 @@ def main() -> int:
     if args.calibrated:
         for name in args.gait_set or ["fast"]:
             rows = calibrated(base.with_gait_set(name), overrides, robots=args.robot_seed or range(5),
-                              trials=args.trials, seed=args.seed, jobs=args.jobs, trim_sigma=args.trim_sigma)
+                              trials=args.trials, seed=args.seed, jobs=args.jobs, trim_sigma=args.trim_sigma,
+                              rounds=args.rounds)
             print("\n".join(describe_calibrated(rows)), flush=True)
             out += rows
         if args.json:

@@ -5,7 +5,14 @@ walked in the twin and fitted as a user's (`gridwalk.calibrate.twin_robot`). Not
 Default gait: the shipped profile's `fast` set; `--gait-set creep300` builds a fast creep here (300 ms linear body
 moves, 20 ms foot sub-moves at the servo limit, 17 mm lift). Prints per robot its hip-roll zero errors, the yaw
 per forward call (mean of calls 2-4) before, the correction the fit gives, the yaw after one and after two
-calibrations, and the mean |yaw| over the robots.
+calibration runs (`--rounds`: after 1..R), and the mean |yaw| over the robots.
+
+`--response LO:HI:STEP [--robot-seed N-M] [--unrounded]`: the response study instead (docs/benchmarks.md, "Why one
+run left robot 3 at +0.83"): for bench_fast.py --calibrated's robots (residual zero errors N(0, 1 deg) on all
+twelve servos and the floor's friction, drawn per robot seed), the walked yaw per forward call (mean of calls
+2-4) for each commanded forward_yaw_correction_deg c from LO to HI, the least-squares line through it (slope:
+the response gain) and the rms of the walk about that line (the staircase). `--unrounded` feeds the twin
+unrounded PCA9685 counts (a diagnostic only: the firmware's counts are whole).
 """
 
 from __future__ import annotations
@@ -41,19 +48,74 @@ def _profile(path, gait_set):
     return load_profile(out).with_gait_set("creep300")
 
 
+def response(p, lo: float, hi: float, step: float, seeds, unrounded: bool = False) -> list[dict]:
+    """Walked yaw per forward call against the commanded correction, per bench_fast robot (see the docstring)."""
+    import sys
+    from dataclasses import replace
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_fast import residual_zero
+
+    from gridwalk.robot.twin import ranges
+    from gridwalk.sim.trials import simulate_calls
+
+    if unrounded:
+        import gridwalk.robot.poses as poses
+
+        def counts(profile, deg):
+            w = profile.pwm
+            return w.count_0deg + (w.count_180deg - w.count_0deg) * np.asarray(deg, dtype=float) / 180.0
+        poses.servo_deg_to_counts = counts
+    f_lo, f_hi = ranges(p)["friction"]
+    cs = np.round(np.arange(lo, hi + step / 2, step), 4)
+    out = []
+    for k in seeds:
+        zero = residual_zero(1.0, k)
+        over = {**FITTED, "friction": float(np.random.default_rng([k, 15]).uniform(f_lo, f_hi))}
+        ys = np.array([simulate_calls(replace(p, gait=replace(p.gait, forward_yaw_correction_deg=float(c))),
+                                      "forward", 4, over, zero_deg=zero).yaw_deg[1:].mean() for c in cs])
+        line = np.polyfit(cs, ys, 1)
+        dev = ys - np.polyval(line, cs)
+        out.append({"robot": k, "friction": over["friction"], "c": cs.tolist(), "yaw": ys.tolist(),
+                    "gain": float(line[0]), "zero_at": float(-line[1] / line[0]), "rms": float(dev.std()),
+                    "max": float(np.abs(dev).max())})
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", type=int, default=10)
+    ap.add_argument("--rounds", type=int, default=2, help="calibration runs at most (default 2)")
+    ap.add_argument("--response", default=None, metavar="LO:HI:STEP",
+                    help="the response study: walked yaw against the commanded correction (deg)")
+    ap.add_argument("--robot-seed", default="0-9", help="--response: bench_fast robots N-M (default 0-9)")
+    ap.add_argument("--unrounded", action="store_true", help="--response: unrounded counts (diagnostic)")
     ap.add_argument("--sigma", type=float, default=1.0, help="hip-roll zero errors, deg (default 1)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--profile", default=None)
     ap.add_argument("--gait-set", default=None)
     args = ap.parse_args()
 
-    from gridwalk.calibrate.twin_robot import calibrate_in_twin
+    from gridwalk.calibrate.twin_robot import calibration_rounds
     from gridwalk.sim.trials import simulate_calls
 
     p = _profile(args.profile, args.gait_set)
+    if args.response:
+        lo, hi, step = (float(x) for x in args.response.split(":"))
+        a, _, b = args.robot_seed.partition("-")
+        t0 = time.perf_counter()
+        rows = response(p, lo, hi, step, range(int(a), int(b or a) + 1), args.unrounded)
+        print(f"gait set {p.gait_set!r}; fitted twin {FITTED}; bench_fast robots; walked yaw per forward call "
+              f"(deg, mean of calls 2-4) for each commanded correction c" + (" -- UNROUNDED counts" if args.unrounded
+                                                                                 else ""))
+        for r in rows:
+            print(f"  robot {r['robot']} (friction {r['friction']:.2f}): gain {r['gain']:.2f}, zero at c = "
+                  f"{r['zero_at']:+.2f}, staircase rms {r['rms']:.2f} (max {r['max']:.2f}); " +
+                  " ".join(f"{c:+.2f}:{y:+.2f}" for c, y in zip(r["c"], r["yaw"])))
+        g, rms = [r["gain"] for r in rows], [r["rms"] for r in rows]
+        print(f"gain {min(g):.2f}..{max(g):.2f}, staircase rms {min(rms):.2f}..{max(rms):.2f}; "
+              f"{time.perf_counter() - t0:.0f} s wall")
+        return 0
     print(f"gait set {p.gait_set!r} ({p.source}); fitted twin {FITTED}; hip-roll zero errors sigma {args.sigma} "
           f"deg, seed {args.seed}")
     rng = np.random.default_rng(args.seed)
@@ -67,17 +129,18 @@ def main() -> int:
         zero = np.zeros(12)
         zero[2::3] = rng.normal(0.0, args.sigma, 4)
         before = yaw(p, zero)
-        one = calibrate_in_twin(p, zero, FITTED)
-        two = calibrate_in_twin(p, zero, FITTED, rounds=2)
-        a1, a2 = yaw(one, zero), yaw(two, zero)
-        rows.append((before, a1, a2))
-        print(f"  robot {k}: hip-roll {np.array2string(zero[2::3], precision=2)}  before {before:+.2f}  correction "
-              f"{one.gait.forward_yaw_correction_deg:+.2f} -> after {a1:+.2f}  (2 rounds: "
-              f"{two.gait.forward_yaw_correction_deg:+.2f} -> {a2:+.2f}) deg per call", flush=True)
+        row, cal = [before], p
+        for cal, _f in calibration_rounds(p, zero, FITTED, rounds=args.rounds):
+            row.append(yaw(cal, zero))
+        row += [row[-1]] * (args.rounds + 1 - len(row))  # converged earlier: it stays
+        rows.append(row)
+        print(f"  robot {k}: hip-roll {np.array2string(zero[2::3], precision=2)}  before {before:+.2f}  after 1.."
+              f"{args.rounds} runs " + " ".join(f"{v:+.2f}" for v in row[1:]) + f" deg per call (correction "
+              f"{cal.gait.forward_yaw_correction_deg or 0.0:+.2f})", flush=True)
     r = np.abs(np.array(rows))
-    print(f"mean |yaw| per forward call: before {r[:, 0].mean():.2f}, after one calibration {r[:, 1].mean():.2f}, "
-          f"after two {r[:, 2].mean():.2f} deg (max {r[:, 0].max():.2f} / {r[:, 1].max():.2f} / {r[:, 2].max():.2f}); "
-          f"{time.perf_counter() - t0:.0f} s wall")
+    print("mean |yaw| per forward call before and after 1.." + str(args.rounds) + " runs: "
+          + " / ".join(f"{v:.2f}" for v in r.mean(0)) + " deg (max " + " / ".join(f"{v:.2f}" for v in r.max(0))
+          + f"); {time.perf_counter() - t0:.0f} s wall")
     return 0
 
 

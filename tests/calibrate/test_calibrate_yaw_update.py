@@ -53,6 +53,13 @@ def test_a_run_within_the_threshold_keeps_its_correction():
     assert not yaw_update([(0.0, 1.66), (-1.9, YAW_CONVERGED)]).converged
 
 
+def test_after_three_runs_the_best_measured_correction_is_kept():
+    runs = [(0.0, 0.97), (-0.97, 0.31), (-1.15, 0.6)]  # robot 2: its third run yawed more than its second
+    up = yaw_update(runs)
+    assert up.best and not up.converged and up.new == -0.97
+    assert not yaw_update(runs[:2]).best  # two runs: the line's zero
+
+
 def test_the_gain_is_clamped_and_the_result_capped():
     # Runs that say the robot barely answers (gain 0.1): without scatter the gain is clamped to 0.5.
     up = yaw_update([(0.0, 1.0), (-1.0, 0.9)], scatter=0.0)

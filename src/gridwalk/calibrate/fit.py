@@ -115,7 +115,8 @@ class Fit:
                 "deg_per_call": self.yaw_per_call, "correction_before_deg": self.yaw_correction[0],
                 "forward_yaw_correction_deg": self.yaw_correction[1], "capped": self.yaw_capped,
                 "runs_used": self.yaw_update.runs, "response_gain": self.yaw_update.gain,
-                "secant_gain": self.yaw_update.secant, "converged": self.yaw_update.converged}}),
+                "secant_gain": self.yaw_update.secant, "converged": self.yaw_update.converged,
+                "best_of_runs": self.yaw_update.best}}),
         }
 
 
@@ -132,6 +133,7 @@ YAW_GAIN_SIGMA = 0.15  # how far a robot's gain may plausibly be from it (twin, 
 YAW_GAIN_RANGE = (0.5, 2.0)  # the gain used is clamped to this
 YAW_SCATTER = 0.3  # deg per call: rms of the staircase about the line (twin, ten robots: 0.20..0.45)
 YAW_CONVERGED = 0.3  # deg per call: a run yawing less is kept as it is (README "Calibrating": when to stop)
+YAW_MAX_RUNS = 3  # after this many runs none of which converged, the best measured correction is kept
 
 
 @dataclass(frozen=True)
@@ -142,13 +144,15 @@ class YawUpdate:
     secant: float | None  # the least-squares slope of the runs alone (None: a single correction walked)
     runs: int  # measured runs used
     converged: bool  # the last run yawed less than YAW_CONVERGED: its correction kept
+    best: bool = False  # max_runs runs, none converged: the measured correction of the smallest yaw kept
 
 
 def yaw_update(runs, reading: float = 0.0, scatter: float = YAW_SCATTER, gain: float = YAW_GAIN,
                gain_sigma: float = YAW_GAIN_SIGMA, gain_range=YAW_GAIN_RANGE,
-               converged: float = YAW_CONVERGED) -> YawUpdate:
+               converged: float = YAW_CONVERGED, max_runs: int = YAW_MAX_RUNS) -> YawUpdate:
     """The next forward-yaw correction from measured runs [(walked correction c_i, yaw per call y_i), ...],
-    oldest first (pure). The last run within +-`converged` keeps its correction. Else a line y = g c + b through
+    oldest first (pure). The last run within +-`converged` keeps its correction; `max_runs` runs or more and none
+    within: the run of the smallest |yaw| keeps its correction (`best`). Else a line y = g c + b through
     the runs: g = (gain / gs^2 + Sxy / s^2) / (1 / gs^2 + Sxx / s^2) (the least-squares slope, shrunk toward the
     prior `gain` with weight 1 / gs^2 against the runs' spread Sxx over their noise s^2 = scatter^2 +
     reading^2), clamped to `gain_range`; its zero c = mean(c) - mean(y) / g, capped at +-YAW_CORRECTION_MAX_DEG.
@@ -174,6 +178,9 @@ def yaw_update(runs, reading: float = 0.0, scatter: float = YAW_SCATTER, gain: f
     g = min(max(g, gain_range[0]), gain_range[1])
     if abs(y_last) < converged:
         return YawUpdate(round(c_last, 4) + 0.0, False, g, secant, n, True)
+    if n >= max_runs:
+        c_best = min(pts, key=lambda p: abs(p[1]))[0]
+        return YawUpdate(round(c_best, 4) + 0.0, False, g, secant, n, False, True)
     want = cm - ym / g
     new = max(-cap, min(cap, want))
     return YawUpdate(round(new, 4) + 0.0, new != want, g, secant, n, False)
@@ -268,6 +275,10 @@ def describe(f: Fit) -> list[str]:
         if up.converged:
             how = (f"within +-{YAW_CONVERGED:g} deg per call: forward_yaw_correction_deg kept at {after:+.3f}; "
                    "converged, no further run needed")
+        elif up.best:
+            how = (f"{up.runs} recorded runs, none within +-{YAW_CONVERGED:g} deg per call: forward_yaw_correction_deg "
+                   f"{after:+.3f}, the one of the smallest measured yaw; stop here (more runs do not help: "
+                   "trim the hip-roll servos, gridwalk robot trim, and start a new record)")
         else:
             how = (f"forward_yaw_correction_deg {after:+.3f} (was {before:+.3f}): each forward call turns back "
                    "by that much")
@@ -322,6 +333,9 @@ def yaw_value(f: Fit) -> dict:
     up = f.yaw_update
     if up.converged:
         how = f"kept: the {f.yaw_per_call:+.3f} deg per forward call measured with it is within +-{YAW_CONVERGED:g}"
+    elif up.best:
+        how = (f"the correction of the smallest yaw of the {up.runs} runs in [calibration] forward_yaw_runs, none "
+               f"within +-{YAW_CONVERGED:g} deg per forward call")
     elif up.runs == 1:
         how = f"{before:+g} deg per call less the {f.yaw_per_call:+.3f} deg per forward call measured"
     else:

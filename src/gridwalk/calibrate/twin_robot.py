@@ -2,7 +2,9 @@
 the same code `gridwalk calibrate fit` runs: what a user's calibration gives that robot (counts and the forward
 yaw correction), for trials that give every drawn robot its own calibration, as the paper's procedure does.
 
-`calibrate_in_twin(profile, zero_deg, overrides)` -> the calibrated RobotProfile (the same gait set selected).
+`calibrate_in_twin(profile, zero_deg, overrides, rounds=1)` -> the calibrated RobotProfile (the same gait set
+selected); `calibration_rounds` yields each run's profile and fit (a second run walked with the first fit's
+profile and fitted with the run it records, as a user's second fit is).
 The "measurements" are the twin's, read as a tape and two marks read them: the forward calls' distance along the
 start heading and sideways (cm), the heading change over them (deg, + = left), and each turn's yaw.
 """
@@ -48,17 +50,19 @@ def measure_in_twin(profile, zero_deg=None, overrides: dict | None = None, forwa
                         float(-right.yaw_deg.sum()), turn_calls, lateral_cm=y / 10.0, forward_yaw_deg=heading)
 
 
-def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, forward_calls: int = 10,
-                      turn_calls: int | None = None, rounds: int = 1, text: str | None = None):
-    """The profile as `gridwalk calibrate fit` would write it after a calibration run of this twin robot
-    (servo zero errors `zero_deg`, `[twin]` overrides), with the same gait set selected. `rounds` > 1 walks the
-    run again with the calibrated profile and fits that (with the runs it records, as a user's second fit
-    does): at most `rounds` runs, stopping once a fit says the forward yaw converged (README, Calibrating).
-    `text`: the profile's TOML (default: its file, `profile.source`)."""
+def calibration_rounds(profile, zero_deg=None, overrides: dict | None = None, forward_calls: int = 10,
+                       turn_calls: int | None = None, rounds: int = 1, text: str | None = None):
+    """Yields (calibrated RobotProfile, calibrate.fit.Fit) for each calibration run of one twin robot (servo
+    zero errors `zero_deg`, `[twin]` overrides), as a user walks and fits them: run 1 with `profile`, each further
+    run with the profile the previous fit wrote, fitted with the runs it records (`calibrate.fit.fit_profile`,
+    the CLI's code path); at most `rounds` runs, stopping once a fit says the forward yaw converged or kept its
+    best run (README, Calibrating). `text`: the profile's TOML (default: its file, `profile.source`)."""
     from gridwalk.calibrate.fit import fit_profile
     from gridwalk.files import read_text
     from gridwalk.robot import check_profile, parse_profile
 
+    if not isinstance(rounds, int) or rounds < 1:
+        raise UserError(f"rounds must be a whole number >= 1, got {rounds!r}")
     if text is None:
         if not profile.source or not Path(profile.source).is_file():
             raise UserError("calibrate_in_twin: the profile has no file to copy; pass its TOML as text")
@@ -69,8 +73,17 @@ def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, for
         f, text = fit_profile(profile, text, m, profile.cell_size_mm, Path(profile.source or "profile").name,
                               gait_set)
         profile = check_profile(parse_profile(tomllib.loads(text), profile.source)).with_gait_set(profile.gait_set)
-        if f.yaw_update is not None and f.yaw_update.converged:
-            break
+        yield profile, f
+        if f.yaw_update is not None and (f.yaw_update.converged or f.yaw_update.best):
+            return
+
+
+def calibrate_in_twin(profile, zero_deg=None, overrides: dict | None = None, forward_calls: int = 10,
+                      turn_calls: int | None = None, rounds: int = 1, text: str | None = None):
+    """The profile as `gridwalk calibrate fit` would write it after the calibration run(s) of this twin robot
+    (`calibration_rounds`: at most `rounds`), with the same gait set selected."""
+    for profile, _fit in calibration_rounds(profile, zero_deg, overrides, forward_calls, turn_calls, rounds, text):
+        pass
     return profile
 
 
