@@ -558,7 +558,9 @@ def _sim_pty(args) -> int:
     if args.limit_ms is not None and not 0 < args.limit_ms <= LIMIT_MS_MAX:
         raise UserError(f"--limit-ms: {args.limit_ms} is not a number of milliseconds in (0, {LIMIT_MS_MAX:.0f}]")
     run = _run_dir(args.run_dir)
-    out = (run / "firmware").resolve()
+    out = run / "firmware"
+    if out.is_symlink():
+        raise UserError(f"{out}: is a symbolic link; gridwalk does not follow links out of a run folder")
     elf = out / f"{SKETCH}.elf"
     if not elf.is_file():
         raise UserError(f"{elf} not found: run `gridwalk firmware build {args.run_dir}` first")
@@ -567,29 +569,50 @@ def _sim_pty(args) -> int:
         if not 0 < r < float("inf"):
             raise UserError(f"--reset-at: {r} is not a positive number of milliseconds")
         extra += ["--reset-at", str(float(r))]
-    vr = VirtualRobot(elf, out / "virtual", harness(out / "build"), realtime=args.realtime,
-                      limit_ms=args.limit_ms or 3.6e7, extra=tuple(extra)).start()
-    print(vr.port, flush=True)  # the first line: the port to stream to
-    speed = "as fast as it goes" if args.realtime == 0 else f"at most {args.realtime:g}x real time"
-    print(f"virtual robot: {elf.name} in simavr ({speed}); PCA9685 trace, serial log and EEPROM in {vr.out}; "
-          f"Ctrl-C stops it", file=sys.stderr, flush=True)
+    final = out / "virtual"
+    sim_bin = harness()  # private, removed at exit: nothing of it lands in the run folder
     stop = {"now": False}
 
     def _stop(*_):
         stop["now"] = True
 
-    old = signal.signal(signal.SIGTERM, _stop)
-    try:
-        while vr.alive() and not stop["now"]:
-            time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        signal.signal(signal.SIGTERM, old)
-        s = vr.stop()
+    # The session is written in a private temporary folder that becomes RUN_DIR/firmware/virtual/ (with its
+    # manifest, as a part of RUN_DIR/firmware) when it stops: a crash leaves the previous session's folder as
+    # it was, and an old folder is replaced only when gridwalk wrote everything in it.
+    with atomic_dir(final, kind="virtual") as tmp:
+        _carry_eeprom(final, tmp)
+        vr = VirtualRobot(elf, tmp, sim_bin, realtime=args.realtime,
+                          limit_ms=args.limit_ms or 3.6e7, extra=tuple(extra)).start()
+        print(vr.port, flush=True)  # the first line: the port to stream to
+        speed = "as fast as it goes" if args.realtime == 0 else f"at most {args.realtime:g}x real time"
+        print(f"virtual robot: {elf.name} in simavr ({speed}); PCA9685 trace, serial log and EEPROM go to "
+              f"{final} when it stops; Ctrl-C stops it", file=sys.stderr, flush=True)
+        # SIGTERM and SIGHUP (a closed terminal) stop the robot like Ctrl-C: its record is kept
+        old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+        try:
+            while vr.alive() and not stop["now"]:
+                time.sleep(0.1)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h)
+            s = vr.stop()
     print(f"virtual robot stopped after {s.get('sim_ms', 0) / 1000:.1f} s simulated, "
-          f"{s.get('pca9685', {}).get('bursts', 0)} pose bursts", file=sys.stderr)
+          f"{s.get('pca9685', {}).get('bursts', 0)} pose bursts; trace, log and EEPROM in {final}",
+          file=sys.stderr)
     return 0
+
+
+def _carry_eeprom(old: Path, new: Path) -> None:
+    """The previous session's EEPROM image into the new session's folder (a real EEPROM keeps its bytes).
+    Only a regular file of the EEPROM's size in a folder gridwalk wrote (atomic_dir checked that already)."""
+    from gridwalk.link.proto import EepromLayout
+
+    p = old / "eeprom.bin"
+    if old.is_dir() and not old.is_symlink() and not p.is_symlink() and p.is_file() \
+            and p.stat().st_size == EepromLayout.size:
+        shutil.copyfile(p, new / "eeprom.bin")
 
 
 def _cmd_sim(args) -> int:
@@ -631,7 +654,7 @@ def register(subparsers) -> None:
     s.add_argument("--limit-ms", type=float, default=None, help="simulated time limit (default: plan time + margin)")
     s.add_argument("--pty", action="store_true",
                    help="a virtual robot: the UART on a pseudo-terminal (its path is the first line) for "
-                        "`gridwalk stream`, until Ctrl-C; trace, log and EEPROM in RUN_DIR/firmware/virtual/")
+                        "`gridwalk stream`, until Ctrl-C; trace, log and EEPROM kept in RUN_DIR/firmware/virtual/ when it stops")
     s.add_argument("--realtime", type=float, default=1.0,
                    help="with --pty: at most this many times real time (0: as fast as simavr goes; default 1)")
     s.add_argument("--reset-at", type=float, action="append", metavar="MS",

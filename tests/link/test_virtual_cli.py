@@ -1,0 +1,99 @@
+"""`gridwalk firmware sim RUN_DIR --pty` (the virtual robot from the CLI) writes into the run folder only through
+atomic_dir: RUN_DIR/firmware/virtual/ appears, with its manifest and as a part of RUN_DIR/firmware, only when the
+session stops; nothing else lands in RUN_DIR/firmware (no harness binary), so `firmware build` still replaces its
+own folder without --force; the next session starts from the last one's EEPROM image; a folder gridwalk did not
+write is not replaced."""
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from linkhelpers import fast_profile_toml, fwmod
+from fwhelpers import _require_toolchain, built_run  # tests/firmware is on the path through linkhelpers
+
+from gridwalk import runs
+
+ONE = [{"primitive": "turn_right", "count": 1}]
+GW = [sys.executable, "-m", "gridwalk"]
+
+
+@pytest.fixture
+def run(tmp_path_factory) -> Path:
+    """A run folder of the fast test robot with one turn compiled in, its firmware built, waiting for `start`."""
+    _require_toolchain()
+    toml = fast_profile_toml(tmp_path_factory.mktemp("prof") / "fast.toml")
+    return built_run(tmp_path_factory, plan=ONE, delay=-1, profile_toml=toml.read_text())
+
+
+def _session(run: Path, say: str = "", until: bytes = b"") -> tuple[str, bytes]:
+    """One `firmware sim --pty` session: after `ready`, type `say` and read until `until`; then SIGTERM.
+    Returns (stderr, what the robot said)."""
+    import serial  # the link extra (part of the test extra)
+
+    p = subprocess.Popen([*GW, "firmware", "sim", str(run), "--pty", "--realtime", "0"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = b""
+    try:
+        port = p.stdout.readline().strip()
+        assert port.startswith("/dev/"), p.stderr.read()
+        tmp = [n for n in os.listdir(run / "firmware") if n.startswith(".virtual.tmp-")]
+        assert len(tmp) == 1  # the session is written beside RUN_DIR/firmware/virtual, which is not touched
+
+        with serial.Serial(port, 115200, timeout=10) as s:
+            for want, line in ((b"ready", say), (until, "")):
+                while want not in seen:
+                    chunk = s.read(s.in_waiting or 1)
+                    assert chunk, seen[-300:]
+                    seen += chunk
+                if line:
+                    s.write(line.encode() + b"\n")
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, err
+    return err, seen
+
+
+def test_pty_session_writes_its_folder_atomically_and_keeps_the_eeprom(run):
+    fw = run / "firmware"
+    before = set(os.listdir(fw))
+    assert "virtual" not in before
+
+    err, _ = _session(run, "start", b"done")
+    v = fw / "virtual"
+    assert f"trace, log and EEPROM in {v}" in err
+    assert runs.foreign_content(fw) is None  # everything in RUN_DIR/firmware is gridwalk's, per its manifests
+    assert "virtual" in json.loads((fw / "manifest.json").read_text())["parts"]
+    m = runs.read_manifest(v)
+    assert m["kind"] == "virtual" and {"trace.csv", "serial.log", "eeprom.bin", "summary.json"} <= set(m["files"])
+    assert set(os.listdir(fw)) == before | {"virtual"}  # no harness binary, no temporary folder left
+
+    # the next session starts from the last one's EEPROM, as a real EEPROM keeps its bytes: the plan is done
+    _, said = _session(run, "status", b"calls done")
+    assert b"status: done" in said and b"1/1 calls done" in said
+    assert runs.foreign_content(fw) is None
+
+    fwmod.build(str(run), start_delay_ms=-1, quiet=True)  # the rebuild replaces RUN_DIR/firmware, no --force
+    assert not (fw / "virtual").exists()
+
+
+def test_pty_session_does_not_replace_a_folder_gridwalk_did_not_write(run):
+    mine = run / "firmware" / "virtual"
+    mine.mkdir(exist_ok=True)
+    (mine / "notes.txt").write_text("mine\n")
+    try:
+        r = subprocess.run([*GW, "firmware", "sim", str(run), "--pty", "--realtime", "0"],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and r.stderr.startswith("error:") and "not replaced" in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
+        assert (mine / "notes.txt").read_text() == "mine\n"
+        assert not [n for n in os.listdir(run / "firmware") if ".tmp-" in n]
+    finally:
+        (mine / "notes.txt").unlink()
+        mine.rmdir()
