@@ -142,3 +142,39 @@ def test_a_named_gait_sets_counts_go_into_its_own_table(work, capsys):
     capsys.readouterr()
     assert main(["calibrate", "fit", *PAPER, "--gait-set", "nosuch", "--out", "x.toml"]) == 2
     assert "nosuch" in capsys.readouterr().err and not (work / "x.toml").exists()
+
+
+def test_the_three_profile_writers_keep_gridwalks_marks_newest_first_and_bounded():
+    """`robot trim`, `calibrate fit` and `calibrate twin` each put what they did on the first line and keep the
+    marks of the profile they read below it (newest first), MARK_HISTORY lines at most."""
+    from gridwalk.calibrate import twinfit
+    from gridwalk.calibrate.fit import MARK, MARK_HISTORY, calibrated_profile_text
+    from gridwalk.link.trim import trimmed_profile_text
+    from gridwalk.robot.profile import parse_profile
+
+    def marks(text):
+        lines = text.split("\n")
+        return [ln[len(MARK) + 1:] for ln in lines[:next(i for i, ln in enumerate(lines) if not ln.startswith(MARK))]]
+
+    shipped = Path(DEFAULT_PROFILE).read_text()
+    t1 = trimmed_profile_text(shipped, [0.5] + [0.0] * 11, {0: 0.5}, "paper_quadruped.toml", "2026-12-01")
+    f = fit(Measurements(50.0, 10, 100.0, 10, 100.0, 10, on="2026-12-02"), 455.0)
+    t2 = calibrated_profile_text(t1, f, "trimmed.toml")
+    tw = twinfit.TwinFit(names=("servo_kp_nm_per_rad",), values={"servo_kp_nm_per_rad": 2.0}, start={},
+                         ranges={"servo_kp_nm_per_rad": (0.7, 2.6)}, figures={}, target=None, used=("left_deg",),
+                         unreached={}, at_bound=(), evaluations=0, cost=0.0, stderr={})
+    t3 = twinfit.fitted_profile_text(t2, tw, "calibrated.toml", "2026-12-03")
+    assert marks(t3) == ["calibrated.toml with the twin fitted on 2026-12-03 by `gridwalk calibrate twin`",
+                         "trimmed.toml calibrated on 2026-12-02 by `gridwalk calibrate fit`",
+                         "paper_quadruped.toml trimmed on 2026-12-01 by `gridwalk robot trim`"]
+    assert t3.split("\n")[3] == shipped.split("\n")[0]  # then the shipped profile's own text, as it was
+    t4 = trimmed_profile_text(t3, [1.0] + [0.0] * 11, {0: 1.0}, "twinned.toml", "2026-12-04")
+    assert marks(t4)[0].startswith("twinned.toml trimmed on 2026-12-04") and marks(t4)[1:] == marks(t3)
+    p = parse_profile(tomllib.loads(t4))
+    assert p.servos.trim_deg[0] == 1.0 and p.forward_multiplier == 9  # every writer's values kept
+    text = t4
+    for k in range(10):  # ten more calibrations: the newest MARK_HISTORY marks stay, the oldest go
+        text = calibrated_profile_text(text, f, f"c{k}.toml")
+    assert len(marks(text)) == MARK_HISTORY and marks(text)[0].startswith("c9.toml calibrated")
+    assert marks(text)[-1].startswith(f"c{10 - MARK_HISTORY}.toml") and tomllib.loads(text) == tomllib.loads(t4) | \
+        {"calibration": tomllib.loads(text)["calibration"]}

@@ -24,6 +24,7 @@ from gridwalk.motion import PerCall, end_point_error, plan_motion, whole_calls
 # The paper's learned route on its 4x4 map (robot.md): from the top-left cell, facing Down.
 PAPER_ROUTE = (1, 1, 2, 1, 2, 2)  # Down Down Right Down Right Right
 MARK = "# gridwalk calibrated profile:"  # first line of every profile `calibrate fit|twin` and `robot trim` write
+MARK_HISTORY = 8  # mark lines kept at the top of a profile: what made it, then what made its inputs, newest first
 
 
 @dataclass(frozen=True)
@@ -317,6 +318,7 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
     import tomllib
 
     data = tomllib.loads(text)
+    original = text
     old = data.get("calibration", {})
     table = calibration_table(f, old if isinstance(old, dict) else {}, source_name, gait_set)
     if gait_set:
@@ -356,8 +358,26 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
         from gridwalk.robot.profile import profile_toml
 
         new = profile_toml(want) + "\n" + table
-    stamp = f"{MARK} {source_name} calibrated on {f.m.on or date.today().isoformat()} by `gridwalk calibrate fit`\n"
-    return stamp + new
+    on = f.m.on or date.today().isoformat()
+    return stamped(original, new, f"{source_name} calibrated on {on} by `gridwalk calibrate fit`")
+
+
+def _marks(text: str) -> tuple[list[str], str]:
+    """(gridwalk's mark lines at the top of a profile's text, the rest)."""
+    lines = text.split("\n")
+    n = 0
+    while n < len(lines) and lines[n].startswith(MARK):
+        n += 1
+    return lines[:n], "\n".join(lines[n:])
+
+
+def stamped(before: str, after: str, entry: str) -> str:
+    """`after` (a profile gridwalk made from the text `before`) under gridwalk's marks: `entry` (what made it,
+    from which file, when) on the first line, then the marks `before` carried, newest first, MARK_HISTORY lines
+    at most (the oldest go). The one writer of the marks: `calibrate fit`, `calibrate twin`, `robot trim`."""
+    history, _ = _marks(before)
+    _, body = _marks(after)
+    return "\n".join([f"{MARK} {entry}", *history][:MARK_HISTORY]) + "\n" + body
 
 
 def check_out(profile_in: Path, out: Path, tool: str = "calibrate fit") -> None:

@@ -324,7 +324,7 @@ def fitted_profile_text(text: str, fit: TwinFit, source_name: str, on: str) -> s
     comments and the rest kept. Checked by parsing: only those values may differ."""
     import tomllib
 
-    from gridwalk.calibrate.fit import MARK, _set_counts
+    from gridwalk.calibrate.fit import _set_counts, stamped
 
     data = tomllib.loads(text)
     twin = data.get("twin")
@@ -350,5 +350,4 @@ def fitted_profile_text(text: str, fit: TwinFit, source_name: str, on: str) -> s
         back = None
     if back != {**data, "twin": {**twin, **values}}:
         raise UserError(by_hand)
-    body = new.split("\n", 1)[1] if new.startswith(MARK) else new
-    return f"{MARK} {source_name} with the twin fitted on {on} by `gridwalk calibrate twin`\n" + body
+    return stamped(text, new, f"{source_name} with the twin fitted on {on} by `gridwalk calibrate twin`")

@@ -195,7 +195,7 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
     elsewhere kept when the text allows it), under gridwalk's first-line mark."""
     import tomllib
 
-    from gridwalk.calibrate.fit import MARK, _set_counts
+    from gridwalk.calibrate.fit import _set_counts, stamped
     from gridwalk.robot.profile import profile_toml, set_value
 
     data = tomllib.loads(text)
@@ -209,7 +209,7 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
         same = False
     if not same:  # a layout the line surgery does not understand: the document anew (comments lost)
         new = profile_toml(want)
-    return f"{MARK} {source_name} trimmed on {on} by `gridwalk robot trim`\n" + new
+    return stamped(text, new, f"{source_name} trimmed on {on} by `gridwalk robot trim`")
 
 
 # ---------------------------------------------------------------------------------------------------------
