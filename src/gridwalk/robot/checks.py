@@ -45,6 +45,25 @@ def check_gaits(profile: RobotProfile) -> None:
                     f"{REASONS[int(sol.reason[m, leg])]}")
 
 
+def check_stability(profile: RobotProfile) -> None:
+    """Refuse a gait set whose creeps (forward, reverse, turns) lift more than one foot at once or bring the body
+    centre closer to the support polygon's edge than they promise (gridwalk.robot.stability.creep_problem): at
+    the commanded targets for every set, and at every tick of the servo interpolation (where the exact linkage
+    puts the feet) for a set the robot may run (`servo_limits`; the authors' `paper` set is for comparison)."""
+    from gridwalk.robot.stability import creep_problem
+
+    table = "[gait]" if profile.gait_set == profile.gait_set_names[0] else f"[gait.sets.{profile.gait_set}]"
+    for name in all_gaits(profile):
+        if name == "stand":
+            continue
+        why = creep_problem(profile, name, at_ticks=profile.gait.servo_limits)
+        if why is not None:
+            ik = (f" (the paper IK drives its servos: ik = \"exact\" in {table} puts the feet where the gait "
+                  "says)") if "exact linkage" in why and profile.gait.ik != "exact" else ""
+            raise UserError(f"robot profile {profile.source or profile.name}: gait set {profile.gait_set!r} "
+                            f"({table}): gait {name!r} is not statically stable: {why}{ik}")
+
+
 def servo_limit_violations(profile: RobotProfile) -> list[str]:
     """What keeps the selected gait set off a real robot: moves faster than the servo speed limit and targets
     outside the exact linkage's reach (empty for a `servo_limits` set, which is built and checked to avoid
@@ -77,9 +96,12 @@ def refuse_unsafe_gait_set(profile: RobotProfile) -> None:
 
 
 def check_profile(profile: RobotProfile) -> RobotProfile:
-    """Every check that needs the robot model (the gaits' reach, of every gait set); returns the profile."""
+    """Every check that needs the robot model (the gaits' reach and static stability, of every gait set);
+    returns the profile."""
     for g in profile.gait_sets or (profile.gait,):
-        check_gaits(profile.with_gait_set(g.name))
+        p = profile.with_gait_set(g.name)
+        check_gaits(p)
+        check_stability(p)
     return profile
 
 
