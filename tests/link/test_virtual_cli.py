@@ -53,7 +53,7 @@ def _session(run: Path, say: str = "", until: bytes = b"") -> tuple[str, bytes]:
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=30)
     finally:
-        if p.poll() is None:
+        if p.poll() is None:  # a failed check: end it (its harness goes with it, SIGKILL or not)
             p.kill()
             p.wait()
     assert p.returncode == 0, err
@@ -83,17 +83,45 @@ def test_pty_session_writes_its_folder_atomically_and_keeps_the_eeprom(run):
     assert not (fw / "virtual").exists()
 
 
+def test_the_harness_ends_with_a_killed_gridwalk(run):
+    p = subprocess.Popen([*GW, "firmware", "sim", str(run), "--pty", "--realtime", "0"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().startswith("/dev/")
+        kids = [int(k) for k in Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()]
+        assert len(kids) == 1
+    finally:
+        p.kill()
+        p.wait()
+        p.stdout.close()
+        p.stderr.close()
+    import time
+
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{kids[0]}").exists() and time.monotonic() < deadline:
+        try:
+            if Path(f"/proc/{kids[0]}/stat").read_text().split(") ", 1)[1].startswith("Z"):
+                break  # ended, not yet reaped
+        except OSError:
+            break
+        time.sleep(0.05)
+    alive = Path(f"/proc/{kids[0]}").exists() and not Path(f"/proc/{kids[0]}/stat").read_text().split(
+        ") ", 1)[1].startswith("Z")
+    assert not alive, "the simavr harness outlived gridwalk"
+
+
 def test_pty_session_does_not_replace_a_folder_gridwalk_did_not_write(run):
     mine = run / "firmware" / "virtual"
     mine.mkdir(exist_ok=True)
     (mine / "notes.txt").write_text("mine\n")
+    before = set(os.listdir(run / "firmware"))
     try:
         r = subprocess.run([*GW, "firmware", "sim", str(run), "--pty", "--realtime", "0"],
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and r.stderr.startswith("error:") and "not replaced" in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
         assert (mine / "notes.txt").read_text() == "mine\n"
-        assert not [n for n in os.listdir(run / "firmware") if ".tmp-" in n]
+        assert set(os.listdir(run / "firmware")) == before  # no temporary folder made
     finally:
         (mine / "notes.txt").unlink()
         mine.rmdir()

@@ -14,6 +14,17 @@ from pathlib import Path
 from gridwalk.errors import UserError
 
 
+def _end_with_parent() -> None:
+    """In the harness's process before it starts (Linux): SIGTERM when gridwalk dies, even by SIGKILL, so a
+    virtual robot running as fast as simavr goes never outlives the command that started it."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 @dataclass
 class VirtualRobot:
     elf: Path
@@ -31,7 +42,8 @@ class VirtualRobot:
                "--trace", str(self.out / "trace.csv"), "--log", str(self.out / "serial.log"),
                "--summary", str(self.out / "summary.json"), "--eeprom", str(self.out / "eeprom.bin"),
                "--limit-ms", str(self.limit_ms), *self.extra]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     preexec_fn=_end_with_parent)
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline:
             line = self.proc.stdout.readline()
