@@ -76,31 +76,17 @@ def per_call(profile, overrides: dict, calls: int = 4) -> dict:
 
 def swing_clearance(profile, overrides: dict, prim: str = "forward", calls: int = 2) -> dict:
     """Nominal robot, `calls` calls: the swinging foot's lowest point above the floor (mm) during each "move"
-    sub-move (lift done, lower not begun), and the ticks it touched the floor there (drag)."""
-    import numpy as np
-
-    from gridwalk.robot import gait
-    from gridwalk.robot.gaits import LF, LR, RF, RR
+    sub-move (lift done, lower not begun), and the records it touched the floor there (drag): the twin's
+    `foot_drags_in_swing` fault (gridwalk.sim.metrics.swing_drags)."""
+    from gridwalk.sim import metrics
     from gridwalk.sim.drivers import python_commands
     from gridwalk.sim.runner import simulate
     from gridwalk.sim.trials import twin_of
 
-    legs = {"LF": LF, "LR": LR, "RF": RF, "RR": RR}
-    g = gait(profile, prim)
     cmd = python_commands(profile, [{"primitive": prim, "count": calls}])
     tr = simulate(profile, twin_of(profile, overrides), cmd)
-    t_ms = tr.t_s * 1000.0
-    edges = np.concatenate([[0], np.cumsum(g.ms)])
-    low, touched = np.inf, 0
-    for c in range(calls):
-        for i, lab in enumerate(g.labels):
-            word, _, leg = lab.partition(" ")
-            if word != "move" or leg not in legs:
-                continue
-            a, b = np.searchsorted(t_ms, c * g.duration_ms + edges[i: i + 2])
-            low = min(low, float(tr.clearance[a:b, legs[leg]].min()) * 1000.0)
-            touched += int(tr.foot_contact[a:b, legs[leg]].sum())
-    return {"min_clearance_mm": round(low, 2), "drag_ticks": touched}
+    drag = metrics.swing_drags(tr, metrics.schedule(profile, cmd.calls))
+    return {"min_clearance_mm": drag["min_clearance_mm"], "drag_ticks": drag["records"]}
 
 
 def counts(pc: dict, cell_mm: float, n: int = 10):

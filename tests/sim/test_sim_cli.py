@@ -39,7 +39,8 @@ def test_twin_writes_its_folder(run_dir, capsys):
     assert len(doc["calls"]) == 2 and doc["per_call"]["forward"]["forward_mm"] > 40
     assert doc["trials"]["n"] == 2 and 0 <= doc["trials"]["success_rate"] <= 1
     assert len(doc["trials"]["end_points_cm"]) == 2 and len(doc["trials"]["reached"]) == 2
-    assert set(doc["faults"]) == {"fewer_than_three_feet", "foot_airborne_after_lower", "torso_contact", "fell"}
+    assert set(doc["faults"]) == {"fewer_than_three_feet", "foot_airborne_after_lower", "foot_drags_in_swing",
+                                  "torso_contact", "fell"}
     p = doc["model"]["parameters"]["friction"]
     assert p["value"] == 0.8 and p["range"] == [0.4, 1.0] and p["source"]
     assert doc["simulated_seconds"] > 2 * 9.0 and doc["wall_seconds"] > 0

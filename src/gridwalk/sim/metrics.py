@@ -4,8 +4,9 @@
 - Per tick: feet down (a contact, or within `foot_down_mm` of the floor), the static-stability margin (the centre
   of mass's distance inside the support polygon of the feet down; negative outside), roll and pitch.
 - Faults, by name: `fewer_than_three_feet` (fewer than three feet down while the gait expects at least three),
-  `foot_airborne_after_lower` (a foot still above `foot_down_mm` when its "lower" move ends), `torso_contact`,
-  `fell` (roll or pitch beyond `fall_tilt_deg`).
+  `foot_airborne_after_lower` (a foot still above `foot_down_mm` when its "lower" move ends),
+  `foot_drags_in_swing` (a swinging foot touching the floor, or anything, between its lift and its lower: it
+  scuffs or trips), `torso_contact`, `fell` (roll or pitch beyond `fall_tilt_deg`).
 - Outcome of a plan on a grid, the first of: `fell`, `hit_obstacle`, `left_grid` (in time order), else
   `reached_goal` if the body centre ends in the goal cell, else `missed_goal`.
 """
@@ -26,7 +27,7 @@ from gridwalk.sim.model import MM, cell_centre, world_to_cell
 from gridwalk.sim.runner import Trace
 
 OUTCOMES = ("reached_goal", "missed_goal", "hit_obstacle", "left_grid", "fell")
-FAULTS = ("fewer_than_three_feet", "foot_airborne_after_lower", "torso_contact", "fell")
+FAULTS = ("fewer_than_three_feet", "foot_airborne_after_lower", "foot_drags_in_swing", "torso_contact", "fell")
 
 
 def _wrap(a: float) -> float:
@@ -79,7 +80,8 @@ def call_stats(motions: list[CallMotion]) -> dict:
 @dataclass(frozen=True)
 class Schedule:
     """Every move of the plan's gait calls: [t0, t1) ms, feet expected up, and the leg a "lower" move sets down
-    (on the hold that follows it, if the gait holds after touchdown)."""
+    (on the hold that follows it, if the gait holds after touchdown); `swinging`: feet up at both ends of the
+    move (a step's "move" sub-move, between its lift and its lower)."""
 
     t0_ms: np.ndarray
     t1_ms: np.ndarray
@@ -87,10 +89,11 @@ class Schedule:
     lowered: np.ndarray  # (M,) leg, -1 if the move is not a "lower"
     call: np.ndarray  # (M,) index into calls
     label: tuple[str, ...]
+    swinging: np.ndarray  # (M, 4) bool
 
 
 def schedule(profile: RobotProfile, calls: tuple[Call, ...]) -> Schedule:
-    t0, t1, lifted, lowered, call, label = [], [], [], [], [], []
+    t0, t1, lifted, lowered, call, label, swinging = [], [], [], [], [], [], []
     for ci, c in enumerate(calls):
         g = gait(profile, c.primitive)
         prev = np.zeros((3, 4))
@@ -100,6 +103,7 @@ def schedule(profile: RobotProfile, calls: tuple[Call, ...]) -> Schedule:
             t0.append(t)
             t1.append(t + float(ms))
             lifted.append(up_before | up_after)
+            swinging.append(up_before & up_after)
             down = np.flatnonzero(up_before & ~up_after)
             lowered.append(int(down[0]) if lab.startswith("lower") and len(down) else -1)
             # A touchdown hold after a "lower" (issue F's gait sets) is part of setting the foot down: the
@@ -111,7 +115,7 @@ def schedule(profile: RobotProfile, calls: tuple[Call, ...]) -> Schedule:
             t += float(ms)
             prev = feet
     return Schedule(np.array(t0), np.array(t1), np.array(lifted).reshape(-1, 4), np.array(lowered, dtype=int),
-                    np.array(call, dtype=int), tuple(label))
+                    np.array(call, dtype=int), tuple(label), np.array(swinging, dtype=bool).reshape(-1, 4))
 
 
 def feet_down(trace: Trace, twin: Twin) -> np.ndarray:
@@ -177,11 +181,36 @@ def faults(profile: RobotProfile, twin: Twin, trace: Trace, calls: tuple[Call, .
     out["foot_airborne_after_lower"] = {"count": len(heights), "of": int(len(lows)),
                                         "worst_mm": round(max((h for _, h, _ in heights), default=0.0), 2),
                                         "first": where(heights[0][0], heights[0][2]) if heights else None}
+    out["foot_drags_in_swing"] = swing_drags(trace, sch, where)
     eps = _episodes(trace.torso_contact & after, trace.t_s, 0.0)
     out["torso_contact"] = {"count": len(eps), "first": where(eps[0][0]) if eps else None}
     out["fell"] = {"count": int(trace.fell_at is not None),
                    "first": where(trace.fell_at) if trace.fell_at is not None else None}
     return out
+
+
+def swing_drags(trace: Trace, sch: Schedule, where=None) -> dict:
+    """The swinging feet (`Schedule.swinging`) in contact during their swing: `count` swings of `of` that touched,
+    `records` in contact, the lowest `min_clearance_mm` of a swinging foot (None: no swing simulated), and where
+    the first touch was (`where(t_s, move)`, as `faults` says it)."""
+    t_ms = trace.t_s * 1000.0
+    end_ms = t_ms[-1] if len(t_ms) else -math.inf
+    touched, swings, records, low = [], 0, 0, math.inf
+    for m, leg in zip(*np.nonzero(sch.swinging)):
+        if sch.t1_ms[m] > end_ms:
+            break
+        a, b = np.searchsorted(t_ms, [sch.t0_ms[m], sch.t1_ms[m]])
+        if b <= a:
+            continue
+        swings += 1
+        low = min(low, float(trace.clearance[a:b, leg].min()) / MM)
+        hit = trace.foot_contact[a:b, leg]
+        if hit.any():
+            touched.append((float(trace.t_s[a + int(np.argmax(hit))]), int(m)))
+            records += int(hit.sum())
+    return {"count": len(touched), "of": swings, "records": records,
+            "min_clearance_mm": round(low, 2) if swings else None,
+            "first": where(*touched[0]) if touched and where is not None else None}
 
 
 def tick_summary(trace: Trace, twin: Twin, margin: np.ndarray | None = None) -> dict:
