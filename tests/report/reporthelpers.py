@@ -44,7 +44,11 @@ def add_twin_outputs(run: Path, trials: int = 30) -> None:
                                "lateral_mm_std": 0.2, "yaw_deg": -9.6, "yaw_deg_std": 0.5}}
     doc = {"driver": "python", "cell_cm": 45.5, "outcome": "reached_goal", "reached_goal": True,
            "end_error_cm": 4.2, "end_xy_mm": [1630.0, 200.0], "goal_xy_mm": goal, "per_call": per_call,
-           "faults": {}, "trials": {
+           "faults": {"fewer_than_three_feet": {"count": 0, "worst_ms": 0.0, "first": None},
+                      "foot_drags_in_swing": {"count": 3, "of": 432, "records": 7, "min_clearance_mm": 0.0,
+                                              "first": {"t_s": 12.5, "call": 2, "primitive": "forward",
+                                                        "move": "move RF"}},
+                      "torso_contact": {"count": 1, "first": None}}, "trials": {
                "n": trials, "seed": 0, "success_rate": float(reached.mean()),
                "outcomes": {"reached_goal": int(reached.sum()), "missed_goal": int((~reached).sum())},
                "end_point": {"mean_mm": [goal[0] + 10 * ends[:, 0].mean(), goal[1] + 10 * ends[:, 1].mean()],

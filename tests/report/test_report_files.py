@@ -257,6 +257,8 @@ def test_the_twin_figure_and_section_from_twin_json(paper_copy):
     doc = json.loads((paper_copy / "twin" / "twin.json").read_text())
     rate = f"{100 * doc['trials']['success_rate']:.0f} %"
     assert f"<b>{rate}</b><span>twin trials reaching the goal" in text and "30 randomised trials" in text
+    # the faults the twin flagged, with how often; the ones it counted 0 times are not faults
+    assert "structural faults: foot drags in swing (3 of 432), torso contact (1)" in text
 
 
 # Trials in the paper's form: too few calls fall short, too many overshoot; 9 reaches every time.

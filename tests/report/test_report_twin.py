@@ -40,3 +40,6 @@ def test_report_of_a_real_twin_run(tmp_path):
     text = (run / "report" / "report.html").read_text()
     assert f"<b>{100 * trials['success_rate']:.0f} %</b><span>twin trials reaching the goal" in text
     assert "3 randomised trials: " in text and "Digital twin: the simulated walk" in text  # + trajectory.png
+    line = text.split("structural faults: ", 1)[1].split("<", 1)[0]  # the faults twin.json counted, no others
+    seen = [k.replace("_", " ") + " (" for k, v in doc["faults"].items() if v["count"]]
+    assert (line == "none") == (not seen) and all(f in line for f in seen), (line, doc["faults"])

@@ -179,6 +179,20 @@ def _firmware(run: RunFolder) -> str:
     return "".join(parts)
 
 
+def _faults_seen(faults) -> list[str]:
+    """The faults a twin run flagged, with how often: twin.json's {name: {"count", "of", ...}} (sim.metrics.faults),
+    or {name: count}; a fault counted 0 is not one."""
+    out = []
+    for name, v in (faults.items() if isinstance(faults, dict) else ()):
+        n = v.get("count") if isinstance(v, dict) else v
+        if isinstance(n, bool) or not isinstance(n, (int, float)) or not n > 0:
+            continue
+        of = v.get("of") if isinstance(v, dict) else None
+        of = f" of {of:g}" if isinstance(of, (int, float)) and not isinstance(of, bool) else ""
+        out.append(f"{str(name).replace('_', ' ')} ({n:g}{of})")
+    return out
+
+
 def _twin(run: RunFolder) -> str:
     tw = run.twin
     if not tw:
@@ -186,9 +200,7 @@ def _twin(run: RunFolder) -> str:
     facts = [f"outcome of the nominal run: <b>{esc(str(tw.get('outcome', '?')).replace('_', ' '))}</b>"
              + (f", {float(tw['end_error_cm']):.1f} cm from the goal cell's centre" if tw.get("end_error_cm") is not None
                 else "")]
-    faults = tw.get("faults") or {}
-    named = [k for k, v in faults.items() if v] if isinstance(faults, dict) else [str(f) for f in faults]
-    facts.append("structural faults: " + (esc(", ".join(n.replace("_", " ") for n in named)) if named else "none"))
+    facts.append("structural faults: " + (esc(", ".join(_faults_seen(tw.get("faults")))) or "none"))
     trials = tw.get("trials") if isinstance(tw.get("trials"), dict) else None
     if trials:
         outcomes = ", ".join(f"{esc(k.replace('_', ' '))} {v}" for k, v in (trials.get("outcomes") or {}).items() if v)
