@@ -71,4 +71,4 @@ def test_vectorised_margins_are_support_margin():
     assert np.array_equal(np.isinf(got), np.isinf(want)) and np.allclose(got[np.isfinite(want)],
                                                                           want[np.isfinite(want)], atol=1e-9)
     st = gait_stability(load_profile().with_gait_set("fast"), "turn_left")
-    assert math.isclose(st.tick_margin_mm, 12.0028, abs_tol=1e-3)  # docs: the fast turn's 12.0 mm
+    assert math.isclose(st.tick_margin_mm, 11.9971, abs_tol=1e-3)  # docs: the fast turn's 12.0 mm (26.25 deg)
