@@ -59,3 +59,27 @@ def test_right_angle_builds_its_own_mirror_turn(tmp_path):
     assert right.yaw_deg == pytest.approx(-28.0, abs=0.05)
     # unset, the right turn is the very mirror of the left one
     assert nominal_motion(FAST, gait(FAST, "turn_right")).yaw_deg == pytest.approx(-left.yaw_deg, abs=1e-9)
+
+
+def test_the_profile_reads_and_checks_the_right_angle(tmp_path, capsys):
+    import tomli_w
+    import tomllib
+
+    from gridwalk.cli import main
+    from gridwalk.robot import DEFAULT_PROFILE
+
+    doc = tomllib.loads(open(DEFAULT_PROFILE).read())
+    doc["gait"]["sets"]["fast"]["turn_angle_right_deg"] = {"value": 27.5, "range": [20.0, 34.0],
+                                                           "source": "gridwalk calibrate fit: test"}
+    path = tmp_path / "p.toml"
+    path.write_text(tomli_w.dumps(doc))
+    q = load_profile(path).with_gait_set("fast")
+    assert q.gait.turn_angle_right_deg == 27.5 and q.with_gait_set("standard").gait.turn_angle_right_deg is None
+    assert nominal_motion(q, gait(q, "turn_right")).yaw_deg == pytest.approx(-27.5, abs=0.05)
+    assert main(["robot", "show", str(path), "--gait-set", "fast"]) == 0
+    assert ", right turn 27.5 deg" in capsys.readouterr().out
+    for bad in (0.0, 95.0):
+        doc["gait"]["sets"]["fast"]["turn_angle_right_deg"] = bad
+        path.write_text(tomli_w.dumps(doc))
+        with pytest.raises(UserError, match="turn_angle_right_deg"):
+            load_profile(path)

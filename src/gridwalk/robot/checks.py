@@ -21,7 +21,7 @@ _PARAMS = {
     "forward": "step_length_mm / lift_height_mm / lean_mm",
     "reverse": "step_length_mm / lift_height_mm / lean_mm",
     "turn_left": "turn_angle_deg / turn_lean_mm / turn_margin_mm / turn_pre_rotate / turn_lift_mm",
-    "turn_right": "turn_angle_deg / turn_lean_mm / turn_margin_mm / turn_pre_rotate / turn_lift_mm",
+    "turn_right": "turn_angle_deg / turn_angle_right_deg / turn_lean_mm / turn_margin_mm / turn_pre_rotate / turn_lift_mm",
     "stand": "[geometry] / [servos]",
 }
 

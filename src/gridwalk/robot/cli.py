@@ -108,11 +108,13 @@ def cmd_show(args) -> int:
         + (f"; {gp.about}" if gp.about else ""),
         f"  step {gp.step_length_mm:g} mm, lift {gp.lift_height_mm:g} mm, lean {gp.lean_mm:g} mm, "
         f"turn {gp.turn_angle_deg:g} deg (lean {gp.turn_lean:g} mm); body moves {gp.body_move_ms} ms"
-        + (f" (forward: {gp.body_move_segments} eased pieces)" if gp.body_move_segments > 1 else "") + ", foot sub-moves "
+        + (f" (forward: {gp.body_move_segments} eased pieces)" if gp.body_move_segments > 1 else "")
+        + (" for the longest, the others by length" if gp.body_move_by_distance else "") + ", foot sub-moves "
         f"{gp.foot_sub_move_ms} ms, touchdown hold {gp.touchdown_hold_ms} ms, tick {gp.tick_ms} ms",
         *([f"  turn: pre-rotate {gp.turn_pre_rotate or 0:g}, "
            + (f"margin {gp.turn_margin_mm:g} mm" if gp.turn_margin_mm is not None else f"lean {gp.turn_lean:g} mm")
-           + f", lift {gp.turn_lift:g} mm, body moves {gp.turn_body_ms} ms, settle {gp.turn_settle_ms or 0} ms"]
+           + f", lift {gp.turn_lift:g} mm, body moves {gp.turn_body_ms} ms, settle {gp.turn_settle_ms or 0} ms"
+           + (f", right turn {gp.turn_angle_right_deg:g} deg" if gp.turn_angle_right_deg is not None else "")]
           if any(getattr(gp, k) is not None for k in TURN_KEYS) else []),
         "gaits (one call: duration, nominal motion, worst static margin, longest leg of the exact linkage, "
         "fastest servo)",

@@ -142,7 +142,8 @@ IK_KINDS = ("paper", "exact")
 # (`gridwalk robot trim`), not a curved creep.
 YAW_CORRECTION_MAX_DEG = 3.0
 # The gait-set keys that shape the turn beyond the paper's (GaitParams, gridwalk.robot.gaits._turn_left).
-TURN_KEYS = ("turn_pre_rotate", "turn_margin_mm", "turn_lift_mm", "turn_body_move_ms", "turn_settle_ms")
+TURN_KEYS = ("turn_pre_rotate", "turn_margin_mm", "turn_lift_mm", "turn_body_move_ms", "turn_settle_ms",
+             "turn_angle_right_deg")
 
 
 @dataclass(frozen=True)
