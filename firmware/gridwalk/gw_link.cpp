@@ -1,4 +1,5 @@
 // gridwalk firmware: the link's frames. See gw_link.h.
+#include "gw_size.h"  // first: the code-size options
 #include "gw_link.h"
 
 #include <string.h>

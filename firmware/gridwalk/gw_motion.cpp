@@ -1,4 +1,5 @@
 // gridwalk firmware: the motion core. See gw_motion.h.
+#include "gw_size.h"  // first: the code-size options
 #include "gw_motion.h"
 
 #include <math.h>

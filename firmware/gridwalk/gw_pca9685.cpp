@@ -1,7 +1,9 @@
 // gridwalk firmware: PCA9685 over TWI (ATmega328P registers, polled). See gw_pca9685.h.
+#include "gw_size.h"  // first: the code-size options
 #include "gw_pca9685.h"
 
 #include <avr/io.h>
+#include <avr/pgmspace.h>
 #include <util/delay.h>
 
 // TWI status codes (datasheet, master transmitter)
@@ -147,14 +149,17 @@ uint8_t GwPca9685::write_channels(uint8_t first, uint8_t n, const uint16_t *off)
   return r;
 }
 
-const char *gw_i2c_error_name(uint8_t err) {
+// The names stay in flash (a Print prints a __FlashStringHelper from there); this file needs no Arduino.h.
+#define GW_FLASH_STR(s) (reinterpret_cast<const __FlashStringHelper *>(PSTR(s)))
+
+const __FlashStringHelper *gw_i2c_error_name(uint8_t err) {
   switch (err) {
-    case GW_I2C_OK: return "ok";
-    case GW_I2C_TIMEOUT: return "bus timeout";
-    case GW_I2C_START: return "start failed";
-    case GW_I2C_ADDR_NACK: return "address not acknowledged";
-    case GW_I2C_DATA_NACK: return "data not acknowledged";
-    case GW_I2C_READ: return "read not answered";
+    case GW_I2C_OK: return GW_FLASH_STR("ok");
+    case GW_I2C_TIMEOUT: return GW_FLASH_STR("bus timeout");
+    case GW_I2C_START: return GW_FLASH_STR("start failed");
+    case GW_I2C_ADDR_NACK: return GW_FLASH_STR("address not acknowledged");
+    case GW_I2C_DATA_NACK: return GW_FLASH_STR("data not acknowledged");
+    case GW_I2C_READ: return GW_FLASH_STR("read not answered");
   }
-  return "unknown";
+  return GW_FLASH_STR("unknown");
 }

@@ -67,7 +67,8 @@ class GwPca9685 {
   uint8_t twbr_;
 };
 
-// Human-readable name of a GwI2cResult (flash string on AVR).
-const char *gw_i2c_error_name(uint8_t err);
+// Human-readable name of a GwI2cResult, kept in flash (Serial.print prints it from there; no SRAM copy).
+class __FlashStringHelper;
+const __FlashStringHelper *gw_i2c_error_name(uint8_t err);
 
 #endif

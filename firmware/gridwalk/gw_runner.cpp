@@ -1,4 +1,5 @@
 // gridwalk firmware: the plan runner. See gw_runner.h.
+#include "gw_size.h"  // first: the code-size options
 #include "gw_runner.h"
 
 #include "dataArray.h"

@@ -1,4 +1,5 @@
 // gridwalk firmware: the robot's side of the link. See gw_session.h and docs/protocol.md.
+#include "gw_size.h"  // first: the code-size options
 #include "gw_session.h"
 
 #include <Arduino.h>
@@ -586,22 +587,22 @@ bool motion_cmd(char c, uint8_t *prim) {
 
 bool gw_session_line(char *ln) {
   auto_start = false;
-  if (!strcmp(ln, "help")) {
+  if (!strcmp_P(ln, PSTR("help"))) {
     Serial.println(F("help: status start stop s pause resume f|b|l|r N (calls: forward back left right) "
                      "j [SERVO DEG]"));
-  } else if (!strcmp(ln, "status")) {
+  } else if (!strcmp_P(ln, PSTR("status"))) {
     print_status();
-  } else if (!strcmp(ln, "stop") || !strcmp(ln, "s")) {
+  } else if (!strcmp_P(ln, PSTR("stop")) || !strcmp_P(ln, PSTR("s"))) {
     if (moving()) stop_req = true;
     else if (jog_any()) jog_cancel();
     else Serial.println(F("ok stop (not moving)"));
-  } else if (!strcmp(ln, "pause")) {
+  } else if (!strcmp_P(ln, PSTR("pause"))) {
     if (state == GWL_ST_RUNNING) pause_req = true;
     else Serial.println(F("ok pause (not walking)"));
-  } else if (!strcmp(ln, "start")) {
+  } else if (!strcmp_P(ln, PSTR("start"))) {
     if (!can_walk()) return busy_error(), true;
     start_walk(0, 0);
-  } else if (!strcmp(ln, "resume")) {
+  } else if (!strcmp_P(ln, PSTR("resume"))) {
     if (!can_walk()) return busy_error(), true;
     if (!resumable()) return Serial.println(F("error: nothing to resume")), true;
     start_walk(done_calls, run_id);

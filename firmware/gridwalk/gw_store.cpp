@@ -1,4 +1,5 @@
 // gridwalk firmware: the EEPROM store. See gw_store.h; the layout is in docs/protocol.md.
+#include "gw_size.h"  // first: the code-size options
 #include "gw_store.h"
 
 #include "dataArray.h"
