@@ -373,7 +373,7 @@ def simulate(elf: Path, out: Path, limit_ms: float, send_start_ms: float | None 
     return summary
 
 
-def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> dict:
+def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False, force: bool = False) -> dict:
     run = _run_dir(run_path)
     out = run / "firmware"
     elf = out / f"{SKETCH}.elf"
@@ -388,7 +388,7 @@ def sim(run_path: str, limit_ms: float | None = None, quiet: bool = False) -> di
         build(run_path, quiet=quiet)
     if limit_ms is None:
         limit_ms = 60000.0 + (plan_duration_s(profile, plan) * 1000.0 * 1.2 if plan else 1800000.0)
-    with atomic_dir(out / "sim", kind="sim") as tmp:
+    with atomic_dir(out / "sim", kind="sim", force=force) as tmp:
         summary = simulate(elf, tmp, limit_ms, extra=["--addr", str(profile.pwm.i2c_address)])
         report = {"summary": {k: v for k, v in summary.items() if k not in ("lines", "trace", "log")}}
         if plan:
@@ -579,7 +579,7 @@ def _sim_pty(args) -> int:
     # The session is written in a private temporary folder that becomes RUN_DIR/firmware/virtual/ (with its
     # manifest, as a part of RUN_DIR/firmware) when it stops: a crash leaves the previous session's folder as
     # it was, and an old folder is replaced only when gridwalk wrote everything in it.
-    with atomic_dir(final, kind="virtual") as tmp:
+    with atomic_dir(final, kind="virtual", force=args.force) as tmp:
         _carry_eeprom(final, tmp)
         vr = VirtualRobot(elf, tmp, sim_bin, realtime=args.realtime,
                           limit_ms=args.limit_ms or 3.6e7, extra=tuple(extra)).start()
@@ -620,7 +620,7 @@ def _cmd_sim(args) -> int:
         return _sim_pty(args)
     if args.limit_ms is not None and not 0 < args.limit_ms <= LIMIT_MS_MAX:
         raise UserError(f"--limit-ms: {args.limit_ms} is not a number of milliseconds in (0, {LIMIT_MS_MAX:.0f}]")
-    sim(args.run_dir, limit_ms=args.limit_ms)
+    sim(args.run_dir, limit_ms=args.limit_ms, force=args.force)
     return 0
 
 
@@ -659,6 +659,9 @@ def register(subparsers) -> None:
                    help="with --pty: at most this many times real time (0: as fast as simavr goes; default 1)")
     s.add_argument("--reset-at", type=float, action="append", metavar="MS",
                    help="with --pty: reset the MCU at this simulated ms (repeatable)")
+    s.add_argument("--force", action="store_true",
+                   help="replace RUN_DIR/firmware/sim (with --pty: virtual) even if it holds files gridwalk did not "
+                        "write")
     s.set_defaults(func=_cmd_sim)
     f = sub.add_parser("flash", help="upload RUN_DIR/firmware/gridwalk.hex to an UNO with avrdude")
     f.add_argument("run_dir", metavar="RUN_DIR")

@@ -2,7 +2,7 @@
 atomic_dir: RUN_DIR/firmware/virtual/ appears, with its manifest and as a part of RUN_DIR/firmware, only when the
 session stops; nothing else lands in RUN_DIR/firmware (no harness binary), so `firmware build` still replaces its
 own folder without --force; the next session starts from the last one's EEPROM image; a folder gridwalk did not
-write is not replaced."""
+write is not replaced (unless --force)."""
 import json
 import os
 import signal
@@ -28,12 +28,12 @@ def run(tmp_path_factory) -> Path:
     return built_run(tmp_path_factory, plan=ONE, delay=-1, profile_toml=toml.read_text())
 
 
-def _session(run: Path, say: str = "", until: bytes = b"") -> tuple[str, bytes]:
+def _session(run: Path, say: str = "", until: bytes = b"", *more: str) -> tuple[str, bytes]:
     """One `firmware sim --pty` session: after `ready`, type `say` and read until `until`; then SIGTERM.
     Returns (stderr, what the robot said)."""
     import serial  # the link extra (part of the test extra)
 
-    p = subprocess.Popen([*GW, "firmware", "sim", str(run), "--pty", "--realtime", "0"],
+    p = subprocess.Popen([*GW, "firmware", "sim", str(run), "--pty", "--realtime", "0", *more],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen = b""
     try:
@@ -122,6 +122,26 @@ def test_pty_session_does_not_replace_a_folder_gridwalk_did_not_write(run):
         assert len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
         assert (mine / "notes.txt").read_text() == "mine\n"
         assert set(os.listdir(run / "firmware")) == before  # no temporary folder made
+        err, _ = _session(run, "status", b"calls done", "--force")  # told to: replaced, with everything in it
+        assert not (mine / "notes.txt").exists() and runs.foreign_content(run / "firmware") is None
     finally:
-        (mine / "notes.txt").unlink()
-        mine.rmdir()
+        if (mine / "notes.txt").exists():
+            (mine / "notes.txt").unlink()
+            mine.rmdir()
+
+
+def test_firmware_sim_replaces_a_foreign_sim_folder_only_with_force(tmp_path_factory, capsys):
+    from gridwalk.cli import main
+
+    _require_toolchain()
+    run = built_run(tmp_path_factory, plan=ONE)  # the shipped robot (its moves are whole ticks at real speed)
+    mine = run / "firmware" / "sim"
+    mine.mkdir(exist_ok=True)
+    (mine / "notes.txt").write_text("mine\n")
+    assert main(["firmware", "sim", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "not replaced" in err and err.count("\n") == 1
+    assert (mine / "notes.txt").read_text() == "mine\n"
+    assert main(["firmware", "sim", str(run), "--force"]) == 0
+    assert not (mine / "notes.txt").exists() and (mine / "check.json").is_file()
+    assert runs.foreign_content(run / "firmware") is None
