@@ -127,7 +127,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_no_half_written_folder(tmp_path):
         names.append(f"m{i}.txt")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     p = subprocess.Popen([sys.executable, "-m", "gridwalk", "batch", *names, "--out", "o", "--jobs", "2",
-                          "--episodes", "60000", "--init", "zero"],  # seconds of work per map, then no route
+                          "--episodes", "600000", "--init", "zero"],  # ~40 s of CPU per map: never done before the Ctrl-C
                          cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          start_new_session=True)
     group = []
