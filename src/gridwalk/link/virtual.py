@@ -16,7 +16,8 @@ from gridwalk.errors import UserError
 
 def _end_with_parent() -> None:
     """In the harness's process before it starts (Linux): SIGTERM when gridwalk dies, even by SIGKILL, so a
-    virtual robot running as fast as simavr goes never outlives the command that started it."""
+    virtual robot running as fast as simavr goes never outlives the command that started it. The kernel sends
+    it when the *thread* that started the harness ends: start and stop a VirtualRobot in one thread."""
     try:
         import ctypes
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -124,6 +125,7 @@ def promised_margin_mm(profile: RobotProfile, name: str) -> float:
     return float(gp.turn_margin_mm) if name.startswith("turn_") and gp.turn_margin_mm is not None else 0.0
 
 
+@lru_cache(maxsize=64)  # every load of the same profile asks again (a profile is a frozen, hashable value)
 def creep_problem(profile: RobotProfile, name: str, at_ticks: bool) -> str | None:
     """What breaks a creep's promise in one call of gait `name`: a move with more than one foot off the floor,
     or the body centre closer to the edge of the feet's support polygon than `promised_margin_mm` (at the
