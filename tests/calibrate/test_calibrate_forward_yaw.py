@@ -61,8 +61,7 @@ def test_fit_writes_the_correction_and_it_adds_up(tmp_path, capsys):
     doc = tomllib.loads(plain.read_text())
     assert rc == 0 and "forward_yaw_correction_deg" not in doc["gait"]
     assert not any(k.startswith("forward_yaw") for k in doc["calibration"])
-    # (the fast set's own twin estimate is the input's, untouched)
-    assert doc["gait"]["sets"]["fast"]["forward_yaw_correction_deg"]["value"] == 0.18
+    assert "forward_yaw_correction_deg" not in doc["gait"]["sets"]["fast"]  # (the shipped profile's comments name it)
 
 
 def test_fit_caps_the_correction_and_names_the_cure(tmp_path, capsys):
