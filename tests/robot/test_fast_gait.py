@@ -56,8 +56,8 @@ def test_body_moves_are_eased_pieces_timed_by_length():
     assert [lab for lab, _ in moves] == ["lean right", "lean left", "lean right", "lean left", "centre"]
     assert all(len(ix) == 3 for _, ix in moves)
     # each body move takes body_move_ms * sqrt(its length / the longest's), up to whole ticks (the same peak
-    # acceleration): the 16 mm first and last 220 ms, the 37 mm leans 340, the 50 mm middle one 380
-    assert [int(g.ms[ix].sum()) for _, ix in moves] == [220, 340, 380, 340, 220]
+    # acceleration): the 16 mm first and last 240 ms, the 37 mm leans 360, the 50 mm middle one 420
+    assert [int(g.ms[ix].sum()) for _, ix in moves] == [240, 360, 420, 360, 240]
     assert (g.ms % FAST.gait.tick_ms == 0).all()  # every piece ends on a whole 20 ms tick (the firmware's)
     # each piece goes as far as the cosine ease-in / ease-out says at its end time
     for _, ix in moves:
@@ -74,10 +74,10 @@ def test_fast_set_on_the_paper_route():
     std = gridwalk.run("4x4", seed=0).robot_seconds
     fast = gridwalk.run("4x4", seed=0, gait_set="fast").robot_seconds
     assert std["heading"] == pytest.approx(461.9, abs=0.05)
-    assert gait_duration_s(FAST, "forward") == pytest.approx(4.22)
+    assert gait_duration_s(FAST, "forward") == pytest.approx(4.18)
     assert gait_duration_s(FAST, "turn_left") == pytest.approx(1.84)
-    assert fast["heading"] == pytest.approx(117.84, abs=0.005)  # 24 x 4.22 s + 9 x 1.84 s
-    assert fast["paper"] == pytest.approx(134.4, abs=0.05)
+    assert fast["heading"] == pytest.approx(116.88, abs=0.005)  # 24 x 4.18 s + 9 x 1.84 s
+    assert fast["paper"] == pytest.approx(133.44, abs=0.005)
 
 
 def test_fast_set_walks_in_the_fitted_twin():
@@ -86,8 +86,8 @@ def test_fast_set_walks_in_the_fitted_twin():
 
     r = simulate_calls(FAST, "forward", 3, FITTED)
     assert not r.fell and not any(v["count"] for v in r.faults.values())
-    # bench/bench_fast.py: 115.7 mm and +0.02 deg per call (the first call starts from the settled stand)
-    assert r.dx_mm[1:] == pytest.approx(115.7, abs=3.0)
+    # bench/bench_fast.py: 116.35 mm and -0.13 deg per call (the first call starts from the settled stand)
+    assert r.dx_mm[1:] == pytest.approx(116.35, abs=3.0)
     assert np.abs(r.yaw_deg[1:]).max() < 1.0
     t = simulate_calls(FAST, "turn_left", 2, FITTED)
     assert not t.fell and t.yaw_deg[1] == pytest.approx(30.0, abs=1.5)  # 3 calls per 90 deg
