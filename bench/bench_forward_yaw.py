@@ -13,6 +13,9 @@ twelve servos and the floor's friction, drawn per robot seed), the walked yaw pe
 2-4) for each commanded forward_yaw_correction_deg c from LO to HI, the least-squares line through it (slope:
 the response gain) and the rms of the walk about that line (the staircase). `--unrounded` feeds the twin
 unrounded PCA9685 counts (a diagnostic only: the firmware's counts are whole).
+`--rules [--robot-seed N-M]`: the procedure a user follows (runs until one is within +-0.3 deg per call, at most
+five) with several update rules on those robots: last stop's additive one, the plain secant clamped two ways,
+and calibrate fit's shrunk line.
 """
 
 from __future__ import annotations
@@ -25,6 +28,9 @@ from pathlib import Path
 import numpy as np
 
 FITTED = {"servo_kp_nm_per_rad": 1.6956, "pwm_clock_error": -0.0026884}
+# --response and --rules: the fitted values as `calibrate twin` writes them (6 decimals), which bench_fast.py reads:
+# the walk's staircase is sensitive enough that the 4 digits above give other figures.
+FITTED_FAST = {"servo_kp_nm_per_rad": 1.695618, "pwm_clock_error": -0.002688}
 FAST_CREEP = {"foot_sub_move_ms": 20, "lift_height_mm": 17.0, "body_move_ms": 300, "turn_angle_deg": 26.0,
               "turn_pre_rotate": 0.5, "turn_margin_mm": 12.0, "turn_body_move_ms": 200, "turn_lift_mm": 20.0}
 
@@ -71,7 +77,7 @@ def response(p, lo: float, hi: float, step: float, seeds, unrounded: bool = Fals
     out = []
     for k in seeds:
         zero = residual_zero(1.0, k)
-        over = {**FITTED, "friction": float(np.random.default_rng([k, 15]).uniform(f_lo, f_hi))}
+        over = {**FITTED_FAST, "friction": float(np.random.default_rng([k, 15]).uniform(f_lo, f_hi))}
         ys = np.array([simulate_calls(replace(p, gait=replace(p.gait, forward_yaw_correction_deg=float(c))),
                                       "forward", 4, over, zero_deg=zero).yaw_deg[1:].mean() for c in cs])
         line = np.polyfit(cs, ys, 1)
@@ -79,6 +85,64 @@ def response(p, lo: float, hi: float, step: float, seeds, unrounded: bool = Fals
         out.append({"robot": k, "friction": over["friction"], "c": cs.tolist(), "yaw": ys.tolist(),
                     "gain": float(line[0]), "zero_at": float(-line[1] / line[0]), "rms": float(dev.std()),
                     "max": float(np.abs(dev).max())})
+    return out
+
+
+RULES = {  # name -> keyword arguments of calibrate.fit.yaw_update (None: last stop's additive update c - y)
+    "additive (last stop)": None,
+    "secant, gain 0.5-2": {"scatter": 0.0, "gain_range": (0.5, 2.0)},
+    "secant, gain 0.9-1.3": {"scatter": 0.0, "gain_range": (0.9, 1.3)},
+    "shrunk line (calibrate fit)": {},
+}
+
+
+def rules(p, seeds, max_runs: int = 5) -> dict:
+    """The forward-yaw procedure a user follows (runs until one is within +-YAW_CONVERGED, at most `max_runs`),
+    with each update rule of RULES, on bench_fast.py --calibrated's robots: {rule: [(walked yaws, runs), ...]}.
+    A run is 10 forward calls from the stand (the yaw measured: their heading change / 10; walked: calls 2-4)."""
+    import sys
+    from dataclasses import replace
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_fast import residual_zero
+
+    from gridwalk.calibrate.fit import YAW_CONVERGED, yaw_update
+    from gridwalk.robot.twin import ranges
+    from gridwalk.sim.trials import simulate_calls
+
+    f_lo, f_hi = ranges(p)["friction"]
+    memo = {}
+
+    def run(k, c):
+        if (k, c) not in memo:
+            over = {**FITTED_FAST, "friction": float(np.random.default_rng([k, 15]).uniform(f_lo, f_hi))}
+            r = simulate_calls(replace(p, gait=replace(p.gait, forward_yaw_correction_deg=c)), "forward", 10, over,
+                               zero_deg=residual_zero(1.0, k))
+            memo[k, c] = (float(r.yaw_deg.sum() / 10), float(r.yaw_deg[1:4].mean()))
+        return memo[k, c]
+
+    out = {}
+    for name, kw in RULES.items():
+        out[name] = []
+        for k in seeds:
+            # walked[0]: before; walked[i]: with the correction the fit of run i wrote (a kept one: no entry).
+            c, runs, walked = 0.0, [], []
+            for i in range(max_runs):
+                y, w = run(k, c)
+                runs.append((c, y))
+                if i == 0:
+                    walked.append(w)
+                if abs(y) < YAW_CONVERGED:
+                    break
+                if kw is None:
+                    c = round(max(-3.0, min(3.0, c - y)), 4) + 0.0
+                else:
+                    up = yaw_update(runs, reading=0.2 / 12 ** 0.5, max_runs=max_runs, **kw)
+                    c = up.new
+                walked.append(run(k, c)[1])
+                if kw is not None and up.best:
+                    break
+            out[name].append((walked, len(runs)))
     return out
 
 
@@ -90,6 +154,8 @@ def main() -> int:
                     help="the response study: walked yaw against the commanded correction (deg)")
     ap.add_argument("--robot-seed", default="0-9", help="--response: bench_fast robots N-M (default 0-9)")
     ap.add_argument("--unrounded", action="store_true", help="--response: unrounded counts (diagnostic)")
+    ap.add_argument("--rules", action="store_true", help="compare forward-yaw update rules on the --robot-seed "
+                    "robots of bench_fast (at most --rounds runs, default 5 here)")
     ap.add_argument("--sigma", type=float, default=1.0, help="hip-roll zero errors, deg (default 1)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--profile", default=None)
@@ -100,12 +166,28 @@ def main() -> int:
     from gridwalk.sim.trials import simulate_calls
 
     p = _profile(args.profile, args.gait_set)
+    if args.rules:
+        a, _, b = args.robot_seed.partition("-")
+        seeds = range(int(a), int(b or a) + 1)
+        t0 = time.perf_counter()
+        res = rules(p, seeds, args.rounds if args.rounds != 2 else 5)
+        print(f"gait set {p.gait_set!r}; bench_fast robots {seeds.start}-{seeds.stop - 1}: walked yaw per forward "
+              "call (calls 2-4) before and after each run until one is within +-0.3 deg per call")
+        for name, rows in res.items():
+            rows, n_runs = [w for w, _ in rows], [n for _, n in rows]
+            two = [w[min(2, len(w) - 1)] for w in rows]  # a robot that stopped earlier keeps its last
+            final = [w[-1] for w in rows]
+            print(f"  {name}: after 2 runs " + " ".join(f"{v:+.2f}" for v in two) + f" (max |.| "
+                  f"{max(map(abs, two)):.2f}); final " + " ".join(f"{v:+.2f}" for v in final) + f" (max |.| "
+                  f"{max(map(abs, final)):.2f}); runs measured {n_runs}")
+        print(f"{time.perf_counter() - t0:.0f} s wall")
+        return 0
     if args.response:
         lo, hi, step = (float(x) for x in args.response.split(":"))
         a, _, b = args.robot_seed.partition("-")
         t0 = time.perf_counter()
         rows = response(p, lo, hi, step, range(int(a), int(b or a) + 1), args.unrounded)
-        print(f"gait set {p.gait_set!r}; fitted twin {FITTED}; bench_fast robots; walked yaw per forward call "
+        print(f"gait set {p.gait_set!r}; fitted twin {FITTED_FAST}; bench_fast robots; walked yaw per forward call "
               f"(deg, mean of calls 2-4) for each commanded correction c" + (" -- UNROUNDED counts" if args.unrounded
                                                                                  else ""))
         for r in rows:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from gridwalk.calibrate.fit import YAW_CONVERGED, yaw_update
+from gridwalk.calibrate.fit import YAW_CONVERGED, YAW_MAX_RUNS, yaw_update
 from gridwalk.cli import main
 from gridwalk.robot import load_profile
 
@@ -53,11 +53,13 @@ def test_a_run_within_the_threshold_keeps_its_correction():
     assert not yaw_update([(0.0, 1.66), (-1.9, YAW_CONVERGED)]).converged
 
 
-def test_after_three_runs_the_best_measured_correction_is_kept():
-    runs = [(0.0, 0.97), (-0.97, 0.31), (-1.15, 0.6)]  # robot 2: its third run yawed more than its second
+def test_after_the_last_run_the_best_measured_correction_is_kept():
+    runs = [(0.0, 0.97), (-0.97, 0.41), (-1.24, 0.33), (-1.5, 0.45), (-1.3, 0.31)]  # none within 0.3
+    assert YAW_MAX_RUNS == 5
     up = yaw_update(runs)
-    assert up.best and not up.converged and up.new == -0.97
-    assert not yaw_update(runs[:2]).best  # two runs: the line's zero
+    assert up.best and not up.converged and up.new == -1.3
+    assert yaw_update(runs[:3], max_runs=3).new == -1.24
+    assert not yaw_update(runs[:4]).best  # fewer runs: the line's zero
 
 
 def test_the_gain_is_clamped_and_the_result_capped():
@@ -138,3 +140,26 @@ def test_an_edited_correction_is_refused_and_restart_starts_anew(tmp_path, capsy
     rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "8.5", "--forward-yaw-restart", profile=p2)
     assert rc == 0 and load_profile(p3).gait.forward_yaw_correction_deg == pytest.approx(-1.85)
     assert [r.walked_deg for r in load_profile(p3).measured.yaw_runs] == [-1.0]
+
+
+def test_two_runs_in_the_twin_go_through_the_users_second_fit():
+    """calibration_rounds: the second run is walked with the first fit's profile and fitted with the run it
+    records, as `calibrate fit --profile P2` fits it (fit_profile), so its correction is yaw_update's of both."""
+    import numpy as np
+
+    from gridwalk.calibrate.twin_robot import calibration_rounds
+
+    p = load_profile().with_gait_set("fast")
+    zero = np.zeros(12)
+    zero[2::3] = [-0.64, 0.58, 0.74, 1.03]  # bench_fast robot 3's hip-roll residuals
+    fitted = {"servo_kp_nm_per_rad": 1.695618, "pwm_clock_error": -0.002688, "friction": 0.63}
+    out = list(calibration_rounds(p, zero, fitted, forward_calls=4, turn_calls=1, rounds=2))
+    assert len(out) == 2  # measured +0.70, then +0.37 deg per call: not within 0.3, so a second run
+    (p1, f1), (p2, f2) = out
+    assert p1.gait_set == p2.gait_set == "fast" and f1.yaw_update.runs == 1
+    assert p1.gait.forward_yaw_correction_deg == pytest.approx(-f1.yaw_per_call, abs=1e-4)  # today's, one run
+    assert [r.walked_deg for r in p2.measured.yaw_runs] == [0.0, p1.gait.forward_yaw_correction_deg]
+    runs = [(r.walked_deg, r.yaw_deg_per_call) for r in p2.measured.yaw_runs]
+    want = yaw_update(runs, reading=2.0 / 4 / 12 ** 0.5).new
+    assert f2.yaw_update.runs == 2 and p2.gait.forward_yaw_correction_deg == pytest.approx(want, abs=1e-4)
+    assert 0 < f2.yaw_per_call < f1.yaw_per_call  # the first correction helped, by about half (the staircase)

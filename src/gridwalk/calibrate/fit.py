@@ -134,7 +134,7 @@ YAW_GAIN_SIGMA = 0.15  # how far a robot's gain may plausibly be from it (twin, 
 YAW_GAIN_RANGE = (0.5, 2.0)  # the gain used is clamped to this
 YAW_SCATTER = 0.3  # deg per call: rms of the staircase about the line (twin, ten robots: 0.20..0.45)
 YAW_CONVERGED = 0.3  # deg per call: a run yawing less is kept as it is (README "Calibrating": when to stop)
-YAW_MAX_RUNS = 3  # after this many runs none of which converged, the best measured correction is kept
+YAW_MAX_RUNS = 5  # after this many runs none of which converged, the best measured correction is kept
 
 
 @dataclass(frozen=True)
