@@ -205,13 +205,15 @@ def walked_yaw(profile, overrides: dict, zero, calls: int = 4) -> float:
 
 
 def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, seed: int = 1, jobs: int = 2,
-               trim_sigma: float = 1.0, rounds: int = 1, progress=None) -> list[dict]:
+               trim_sigma: float = 1.0, rounds: int = 1, fitted_robot: bool = False, progress=None) -> list[dict]:
     """What a user does, per drawn robot: the robot is trimmed (residual zero errors N(0, trim_sigma), drawn once)
     and stands on its floor (friction drawn once from its range); its calibration run is walked in the twin and
     fitted by `calibrate fit`'s code (`calibration_rounds`: counts and the forward yaw correction; at most `rounds`
     runs, each further one walked with the previous fit's profile and fitted with the runs it records); the paper
     route is planned with that calibrated profile as `gridwalk run` would (error-diffused counts from its
-    measured per-call figures, heading mode) and walked `trials` times, only the start placement varying."""
+    measured per-call figures, heading mode) and walked `trials` times, only the start placement varying.
+    `fitted_robot`: instead, the fitted twin itself (no zero errors) calibrated on its own floor (the [twin]
+    friction), then walked with the start placement and the floor's friction drawn per run (`robots` ignored)."""
     import numpy as np
 
     from gridwalk.calibrate.twin_robot import calibration_rounds
@@ -227,9 +229,15 @@ def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, 
     actions, rows, heading = paper_route()
     ids = [ACTIONS.index(a) for a in actions]
     out = []
+    held = physical
+    if fitted_robot:
+        robots, held = ["fitted"], tuple(k for k in physical if k not in PER_RUN)
     for k in robots:
-        zero = residual_zero(trim_sigma, k)
-        mu = float(np.random.default_rng([k, 15]).uniform(lo, hi))
+        if fitted_robot:
+            zero, mu = np.zeros(12), float(overrides.get("friction", profile.twin.friction))
+        else:
+            zero = residual_zero(trim_sigma, k)
+            mu = float(np.random.default_rng([k, 15]).uniform(lo, hi))
         over = {**overrides, "friction": mu}
         t0 = time.perf_counter()
         history = [{"round": 0, "correction_deg": profile.gait.forward_yaw_correction_deg or 0.0,
@@ -245,7 +253,7 @@ def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, 
                             mode="heading", heading=heading, counts="diffused" if pc else "fixed", per_call=pc,
                             cell_mm=cal.cell_size_mm)
         tr = run_trials(cal, [s.as_dict() for s in steps], rows, heading, n=trials, seed=seed, overrides=over,
-                        jobs=jobs, fixed=physical, zero_deg=zero, progress=progress) if trials else {
+                        jobs=jobs, fixed=held, zero_deg=zero, progress=progress) if trials else {
             "n": 0, "outcomes": {"reached_goal": None}, "end_error_cm": None}
         out.append({"robot": k, "gait_set": profile.gait_set, "friction": round(mu, 3),
                     "zero_deg": [round(float(v), 3) for v in zero],
@@ -348,6 +356,9 @@ def main() -> int:
                     help="--vary run: residual zero error sigma after trimming (deg), drawn once (default 1)")
     ap.add_argument("--robot-seed", type=_seeds, action="append",
                     help="which trimmed robot(s): N or N-M, repeatable (--vary run: default 0; --calibrated: 0-4)")
+    ap.add_argument("--fitted-robot", action="store_true",
+                    help="--calibrated: the fitted twin itself (no zero errors) calibrated on its floor, then trials "
+                         "varying the start placement and the floor's friction per run")
     ap.add_argument("--rounds", type=int, default=1,
                     help="--calibrated: calibration runs at most per robot, each further one walked with the previous "
                          "fit's profile and fitted with the runs it records (default 1); stops when a fit converges")
@@ -371,7 +382,7 @@ def main() -> int:
         for name in args.gait_set or ["fast"]:
             rows = calibrated(base.with_gait_set(name), overrides, robots=args.robot_seed or range(5),
                               trials=args.trials, seed=args.seed, jobs=args.jobs, trim_sigma=args.trim_sigma,
-                              rounds=args.rounds)
+                              rounds=args.rounds, fitted_robot=args.fitted_robot)
             print("\n".join(describe_calibrated(rows)), flush=True)
             out += rows
         if args.json:
