@@ -288,8 +288,9 @@ def describe(f: Fit) -> list[str]:
                 how += (f"; from the {up.runs} recorded runs of this gait set: a line with response gain "
                         f"{up.gain:.2f} ({sec}; shrunk toward {YAW_GAIN:g}, clamped to {YAW_GAIN_RANGE[0]:g}.."
                         f"{YAW_GAIN_RANGE[1]:g})")
-            how += (f"; walk the calibration run again with the profile written and fit it with it (--profile) "
-                    f"until the forward yaw is within +-{YAW_CONVERGED:g} deg per call")
+            how += (f"; next: walk the calibration run again with the profile written (calibrate plan --profile) "
+                    f"and fit that run with it as --profile (run {up.runs + 1} of at most {YAW_MAX_RUNS}), until a "
+                    f"run's forward yaw is within +-{YAW_CONVERGED:g} deg per call")
         lines.append(f"forward yaw: {f.yaw_per_call:+.3f} deg per call ({m.forward_calls} calls turned "
                      f"{m.forward_yaw_deg:+g} deg, + = left) -> " + how
                      + (" -- CAPPED: the robot yaws more than a correction should cure; trim its hip-roll "
