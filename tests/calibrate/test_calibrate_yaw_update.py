@@ -154,12 +154,15 @@ def test_two_runs_in_the_twin_go_through_the_users_second_fit():
     zero[2::3] = [-0.64, 0.58, 0.74, 1.03]  # bench_fast robot 3's hip-roll residuals
     fitted = {"servo_kp_nm_per_rad": 1.695618, "pwm_clock_error": -0.002688, "friction": 0.63}
     out = list(calibration_rounds(p, zero, fitted, forward_calls=4, turn_calls=1, rounds=2))
-    assert len(out) == 2  # measured +0.70, then +0.37 deg per call: not within 0.3, so a second run
-    (p1, f1), (p2, f2) = out
+    (p1, f1) = out[0]
+    assert abs(f1.yaw_per_call) > 0.5 and not f1.yaw_update.converged  # so a second run is walked
+    assert len(out) == 2
+    p2, f2 = out[1]
+    c0 = p.gait.forward_yaw_correction_deg or 0.0  # what the shipped set carries
     assert p1.gait_set == p2.gait_set == "fast" and f1.yaw_update.runs == 1
-    assert p1.gait.forward_yaw_correction_deg == pytest.approx(-f1.yaw_per_call, abs=1e-4)  # today's, one run
-    assert [r.walked_deg for r in p2.measured.yaw_runs] == [0.0, p1.gait.forward_yaw_correction_deg]
+    assert p1.gait.forward_yaw_correction_deg == pytest.approx(c0 - f1.yaw_per_call, abs=1e-4)  # one run: c - y
+    assert [r.walked_deg for r in p2.measured.yaw_runs] == [c0, p1.gait.forward_yaw_correction_deg]
     runs = [(r.walked_deg, r.yaw_deg_per_call) for r in p2.measured.yaw_runs]
     want = yaw_update(runs, reading=2.0 / 4 / 12 ** 0.5).new
     assert f2.yaw_update.runs == 2 and p2.gait.forward_yaw_correction_deg == pytest.approx(want, abs=1e-4)
-    assert 0 < f2.yaw_per_call < f1.yaw_per_call  # the first correction helped, by about half (the staircase)
+    assert abs(f2.yaw_per_call) < abs(f1.yaw_per_call)  # the first correction helped
