@@ -260,6 +260,7 @@ def calibrated(profile, overrides: dict, *, robots=range(5), trials: int = 100, 
                     "forward_multiplier": cal.forward_multiplier, "turn_calls_per_90": list(cal.turn_calls_per_90),
                     "forward_yaw_correction_deg": cal.gait.forward_yaw_correction_deg,
                     "rounds": rounds, "runs": len(history) - 1, "yaw_rounds": history,
+                    "turn_angles_deg": [cal.gait.turn_angle_deg, cal.gait.turn_angle_right_deg or cal.gait.turn_angle_deg],
                     "counts": [[s.primitive, s.count] for s in steps], "robot_s": plan_duration_s(cal, steps),
                     "n": tr["n"], "seed": seed, "reached": tr["outcomes"]["reached_goal"], "outcomes": tr["outcomes"],
                     "falls": tr["outcomes"].get("fell", 0), "end_error_cm": tr["end_error_cm"],
@@ -277,7 +278,8 @@ def describe_calibrated(rows: list[dict]) -> list[str]:
                                    for h in r["yaw_rounds"]) + f" after 0..{r['runs']} of at most {r['rounds']} runs")
         head = (f"  {r['gait_set']} robot {r['robot']} (friction {r['friction']:.2f}, worst zero error "
                 f"{max(abs(v) for v in r['zero_deg']):.2f} deg): calibrated multiplier {r['forward_multiplier']}, "
-                f"turns {r['turn_calls_per_90'][0]}/{r['turn_calls_per_90'][1]}, yaw correction "
+                f"turns {r['turn_calls_per_90'][0]}/{r['turn_calls_per_90'][1]} at "
+                f"{'/'.join(f'{a:g}' for a in r.get('turn_angles_deg', []))} deg, yaw correction "
                 f"{0.0 if c is None else c:+.2f} deg/call, route {r['robot_s']:.1f} s")
         if not r["n"]:
             lines.append(head + f": no trials, {r['wall_s']:.0f} s wall")

@@ -166,3 +166,45 @@ def test_two_runs_in_the_twin_go_through_the_users_second_fit():
     want = yaw_update(runs, reading=2.0 / 4 / 12 ** 0.5).new
     assert f2.yaw_update.runs == 2 and p2.gait.forward_yaw_correction_deg == pytest.approx(want, abs=1e-4)
     assert abs(f2.yaw_per_call) < abs(f1.yaw_per_call)  # the first correction helped
+
+
+FAST = ["--forward-cm", "46", "--forward-calls", "10", "--left-calls", "3", "--right-calls", "3", "--gait-set", "fast",
+        "--date", "2026-12-15"]
+
+
+def test_a_coarse_turn_gets_its_angle_and_the_next_fit_uses_the_record(tmp_path, capsys):
+    """The fast set's turn (3 calls per 90 deg): a left turn 5.9 deg short per 90 gets a larger commanded angle
+    (calibrate.turn_angle, the counts kept); a right turn within 2 deg keeps its angle; both runs recorded."""
+    from gridwalk.calibrate.turn_angle import turn_angle_update
+
+    p1, p2 = tmp_path / "p1.toml", tmp_path / "p2.toml"
+    argv = ["calibrate", "fit", *FAST, "--left-deg", "84.1", "--right-deg", "88.2", "--out", str(p1)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "turn angle left (turn_angle_deg): 28.092 deg commanded" in out and "right (turn_angle_right_deg): kept" in out
+    g = load_profile(p1).with_gait_set("fast")
+    want = turn_angle_update([(26.25, 84.1 / 3)], 3, (20.0, 34.0)).angle_deg
+    assert g.gait.turn_angle_deg == want and g.gait.turn_angle_right_deg == 26.25 and g.turn_calls_per_90 == (3, 3)
+    (run,) = g.measured.turn_runs
+    assert run.walked_angles == (26.25, 26.25) and run.wrote_angles == (want, 26.25)
+    # The second run walked with it turns 92 deg left: one step from both runs (they bracket 90).
+    argv = ["calibrate", "fit", *FAST, "--left-deg", "92.5", "--right-deg", "88.2", "--profile", str(p1), "--out", str(p2)]
+    assert main(argv) == 0
+    g2 = load_profile(p2).with_gait_set("fast")
+    assert g2.gait.turn_angle_deg == turn_angle_update([(26.25, 84.1 / 3), (want, 92.5 / 3)], 3, (20.0, 34.0)).angle_deg
+    assert len(g2.measured.turn_runs) == 2
+    # The standard set (9-10 calls per 90 deg) keeps its angle: its counts are fine enough.
+    p3 = tmp_path / "p3.toml"
+    assert main(["calibrate", "fit", *RUN, "--out", str(p3)]) == 0
+    assert "turn_angle_runs" not in p3.read_text() and load_profile(p3).gait.turn_angle_deg == 14.0
+
+
+def test_an_edited_turn_angle_is_refused(tmp_path, capsys):
+    p1, p2 = tmp_path / "p1.toml", tmp_path / "p2.toml"
+    assert main(["calibrate", "fit", *FAST, "--left-deg", "84.1", "--right-deg", "88.2", "--out", str(p1)]) == 0
+    _edit(p1, "turn_angle_deg = { value = 28.092", "turn_angle_deg = { value = 27.0")
+    capsys.readouterr()
+    rc = main(["calibrate", "fit", *FAST, "--left-deg", "92.5", "--right-deg", "88.2", "--profile", str(p1),
+               "--out", str(p2)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not p2.exists() and "last recorded turn run" in err and len(err.strip().splitlines()) == 1

@@ -273,9 +273,9 @@ def register(subparsers) -> None:
     f.add_argument("--forward-yaw-deg", type=float, default=None, help="heading change after the forward calls, "
                    "deg (+ = left; two marks, as for the turns): the gait set gets a forward_yaw_correction_deg "
                    "that turns each forward call back by it (default: not measured)")
-    f.add_argument("--forward-yaw-restart", action="store_true", help="start a new record of forward-yaw runs "
-                   "for this gait set (a re-trimmed robot, another floor) instead of using the runs the profile "
-                   "records (default: use them; see README, Calibrating)")
+    f.add_argument("--forward-yaw-restart", action="store_true", help="start new records of forward-yaw (and "
+                   "coarse turn-angle) runs for this gait set (a re-trimmed robot, another floor) instead of using "
+                   "the runs the profile records (default: use them; see README, Calibrating)")
     f.add_argument("--cell-cm", type=float, default=None, help="cell size of the floor, cm (default: the profile's)")
     f.add_argument("--resolution-cm", type=float, default=0.5, help="reading resolution of distances (default 0.5)")
     f.add_argument("--resolution-deg", type=float, default=2.0, help="reading resolution of angles (default 2)")

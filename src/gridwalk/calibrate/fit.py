@@ -99,6 +99,12 @@ class Fit:
     yaw_correction: tuple[float, float] | None = None  # (before, after)
     yaw_capped: bool = False
     yaw_update: "YawUpdate | None" = None  # how `after` was found (the runs it used, the response gain)
+    # The turn angles a coarse turn's fit writes (fit_profile): {"turn_angle_deg": {value, range, source},
+    # "turn_angle_right_deg": ...}, the run's row for [calibration] turn_angle_runs, and per direction whether
+    # the whole calls already make 90 deg within TURN_CONVERGED_DEG (angle kept). None: not a coarse turn.
+    turn_angle: dict | None = None
+    turn_row: dict | None = None
+    turn_converged: tuple[bool, bool] = (True, True)
 
     def as_dict(self) -> dict:
         pc = self.per_call
@@ -295,6 +301,12 @@ def describe(f: Fit) -> list[str]:
                      f"{m.forward_yaw_deg:+g} deg, + = left) -> " + how
                      + (" -- CAPPED: the robot yaws more than a correction should cure; trim its hip-roll "
                         "servos (gridwalk robot trim) and measure again" if f.yaw_capped else ""))
+    if f.turn_angle is not None:
+        for (key, v), side, ok, k in zip(f.turn_angle.items(), ("left", "right"), f.turn_converged, f.turn_calls):
+            lines.append(f"turn angle {side} ({key}): " + (
+                f"kept at {v['value']:g} deg: {k} calls make 90 within +-{TURN_CONVERGED_DEG:g} deg" if ok else
+                f"{v['value']:g} deg commanded, so that {k} calls make 90 (one call turns about "
+                f"{90.0 / k:.1f} deg; the counts cannot): walk the calibration run again with the profile written"))
     p = f.plan
     for counts in ("fixed", "diffused"):
         e = p[counts]
@@ -363,7 +375,7 @@ def yaw_runs_value(f: Fit, old_runs, gait_set_name: str) -> dict:
 
 
 def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "", yaw_runs=(),
-                      set_name: str = "") -> str:
+                      set_name: str = "", turn_runs=()) -> str:
     """The new [calibration] table as TOML text, every value with its source (and the range its reading
     allows, for the measured ones). Keys of the old table this module does not write are kept. Measured with
     another gait set than the default (`gait_set`), the counts go to that set's table and these keep theirs.
@@ -400,6 +412,14 @@ def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "", y
                       f"(+ = left, read to {rd:g} deg), with a forward_yaw_correction_deg of "
                       f"{f.yaw_correction[0]:+g}"},
             "forward_yaw_runs": yaw_runs_value(f, yaw_runs, set_name or gait_set)}),
+        **({} if f.turn_row is None else {"turn_angle_runs": {"value": [
+            *({"on": r.on, "gait_set": r.gait_set, "left_angle_deg": r.walked_angles[0],
+               "right_angle_deg": r.walked_angles[1], "left_deg_per_call": r.deg_per_call[0],
+               "right_deg_per_call": r.deg_per_call[1], "wrote_left_deg": r.wrote_angles[0],
+               "wrote_right_deg": r.wrote_angles[1]} for r in turn_runs), f.turn_row][-100:], "source": (
+            "gridwalk calibrate fit: every measured run of a coarse turn (whole calls of more than 22.5 deg), "
+            "oldest first: the commanded angles walked, the turn per call measured and the angles the fit wrote "
+            "(deg); the next fit of that set uses them all")}}),
         "measured_on": on,
         "measured_calls": {"value": [n_f, n_l, n_r], "source": "forward, left and right calls of the run measured"},
         **({"measured_gait_set": gait_set} if gait_set else {}),
@@ -437,7 +457,7 @@ def _set_counts(text: str, section: str, values: dict) -> str | None:
 
 
 def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str = "", yaw_runs=(),
-                            set_name: str = "") -> str:
+                            set_name: str = "", turn_runs=()) -> str:
     """The input profile's text with [calibration] replaced (comments and layout elsewhere kept), and, for a
     fit of a named gait set other than the default, its counts in [gait.sets.NAME]. Checked by parsing:
     everything else must read back equal, else the whole document is re-serialised."""
@@ -447,7 +467,8 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
     data = tomllib.loads(text)
     original = text
     old = data.get("calibration", {})
-    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name, gait_set, yaw_runs, set_name)
+    table = calibration_table(f, old if isinstance(old, dict) else {}, source_name, gait_set, yaw_runs, set_name,
+                              turn_runs)
     if gait_set:
         counted = _set_counts(text, f"gait.sets.{gait_set}", count_values(f))
         if counted is None:
@@ -455,8 +476,9 @@ def calibrated_profile_text(text: str, f: Fit, source_name: str, gait_set: str =
         want_sets = copy.deepcopy(data)
         want_sets["gait"]["sets"][gait_set].update(count_values(f))
         data, text = want_sets, counted
-    if f.yaw_correction is not None:
-        vals = {"forward_yaw_correction_deg": yaw_value(f)}
+    if f.yaw_correction is not None or f.turn_angle is not None:
+        vals = {**({} if f.yaw_correction is None else {"forward_yaw_correction_deg": yaw_value(f)}),
+                **(f.turn_angle or {})}
         section = f"gait.sets.{gait_set}" if gait_set else "gait"
         corrected = _set_counts(text, section, vals)
         if corrected is None:
@@ -512,13 +534,54 @@ def fit_profile(profile, text: str, m: Measurements, cell_mm: float, source_name
     """`gridwalk calibrate fit` on a loaded profile (the gait set walked selected) and its TOML text: the fit
     (with the forward-yaw runs the profile records for that set, unless `restart`) and the calibrated text.
     The one code path of the CLI and of a calibration walked in the twin (calibrate.twin_robot)."""
+    import dataclasses
+
     name = profile.gait_set
     runs = yaw_record(profile, name, restart) if m.forward_yaw_deg is not None else []
     f = fit(m, cell_mm, route, heading, cells, profile.gait.forward_yaw_correction_deg or 0.0,
             [(r.walked_deg, r.yaw_deg_per_call) for r in runs])
-    old = profile.measured.yaw_runs if profile.measured is not None else ()
+    measured = profile.measured
+    old = measured.yaw_runs if measured is not None else ()
     keep = [r for r in old if not (restart and r.gait_set == name)]
-    return f, calibrated_profile_text(text, f, source_name, gait_set, keep, name)
+    turns = [r for r in (measured.turn_runs if measured is not None else ()) if not (restart and r.gait_set == name)]
+    if max(f.turn_calls) <= TURN_ANGLE_MAX_CALLS:
+        f = dataclasses.replace(f, **turn_angles(profile, f, [r for r in turns if r.gait_set == name]))
+    return f, calibrated_profile_text(text, f, source_name, gait_set, keep, name, turns)
+
+
+TURN_ANGLE_MAX_CALLS = 4  # whole turn calls per 90 deg at most for which the fit sets the turn angle (> 22.5 deg a call)
+TURN_CONVERGED_DEG = 2.0  # a direction whose whole calls make 90 within this (deg per turn) keeps its angle
+
+
+def turn_angles(profile, f: Fit, runs) -> dict:
+    """The coarse turn's angles (calibrate.turn_angle.turn_angle_values: keep the whole calls, scale the commanded
+    angle so they make 90 deg, from every recorded run of the set and this one), a direction within
+    TURN_CONVERGED_DEG keeping its angle; the Fit fields turn_angle, turn_row, turn_converged. The record must
+    describe the set's angles now (else one `error:`)."""
+    from gridwalk.calibrate.turn_angle import turn_angle_values
+
+    g = profile.gait
+    walked = (g.turn_angle_deg, g.turn_angle_right_deg or g.turn_angle_deg)
+    if runs and any(abs(a - b) > 1e-6 for a, b in zip(walked, runs[-1].wrote_angles)):
+        raise UserError(f"robot profile {profile.source}: gait set {g.name!r} turns {walked[0]:g} / {walked[1]:g} "
+                        f"deg per call commanded, but its last recorded turn run ({runs[-1].on}) wrote "
+                        f"{runs[-1].wrote_angles[0]:g} / {runs[-1].wrote_angles[1]:g}: the record is not this "
+                        "profile's (edited by hand?); give the profile the fit wrote, or --forward-yaw-restart")
+    pc = f.per_call
+    per_call = (pc.left_deg, pc.right_deg)
+    hist = [[(r.walked_angles[i], r.deg_per_call[i]) for r in runs] + [(walked[i], per_call[i])] for i in (0, 1)]
+    section = f"gait.sets.{g.name}" if g.name != profile.gait_set_names[0] else "gait"
+    about = profile.about(f"{section}.turn_angle_deg")
+    on = f.m.on or date.today().isoformat()
+    vals = turn_angle_values(hist[0], hist[1], f.turn_calls, on, about.range if about and about.range else None)
+    ok = tuple(abs(k * w - 90.0) <= TURN_CONVERGED_DEG for k, w in zip(f.turn_calls, per_call))
+    for (key, v), keep, a in zip(list(vals.items()), ok, walked):
+        if keep:
+            vals[key] = {**v, "value": _num(a), "source": f"gridwalk calibrate fit {on}: kept, {v['source'].split(': ', 1)[1]}"}
+    row = {"on": on, "gait_set": g.name, "left_angle_deg": _num(walked[0]), "right_angle_deg": _num(walked[1]),
+           "left_deg_per_call": _num(per_call[0]), "right_deg_per_call": _num(per_call[1]),
+           "wrote_left_deg": vals["turn_angle_deg"]["value"], "wrote_right_deg": vals["turn_angle_right_deg"]["value"]}
+    return {"turn_angle": vals, "turn_row": row, "turn_converged": ok}
 
 
 def check_out(profile_in: Path, out: Path, tool: str = "calibrate fit") -> None:

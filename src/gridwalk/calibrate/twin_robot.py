@@ -56,7 +56,7 @@ def calibration_rounds(profile, zero_deg=None, overrides: dict | None = None, fo
     zero errors `zero_deg`, `[twin]` overrides), as a user walks and fits them: run 1 with `profile`, each further
     run with the profile the previous fit wrote, fitted with the runs it records (`calibrate.fit.fit_profile`,
     the CLI's code path); at most `rounds` runs, stopping once a fit says the forward yaw converged or kept its
-    best run (README, Calibrating). `text`: the profile's TOML (default: its file, `profile.source`)."""
+    best run and a coarse turn's whole calls make 90 deg (README, Calibrating). `text`: the profile's TOML (default: its file, `profile.source`)."""
     from gridwalk.calibrate.fit import fit_profile
     from gridwalk.files import read_text
     from gridwalk.robot import check_profile, parse_profile
@@ -74,7 +74,8 @@ def calibration_rounds(profile, zero_deg=None, overrides: dict | None = None, fo
                               gait_set)
         profile = check_profile(parse_profile(tomllib.loads(text), profile.source)).with_gait_set(profile.gait_set)
         yield profile, f
-        if f.yaw_update is not None and (f.yaw_update.converged or f.yaw_update.best):
+        yaw_done = f.yaw_update is None or f.yaw_update.converged or f.yaw_update.best
+        if yaw_done and all(f.turn_converged):
             return
 
 

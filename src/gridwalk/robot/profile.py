@@ -225,6 +225,23 @@ YAW_RUN_KEYS = ("on", "gait_set", "calls", "walked_deg", "yaw_deg_per_call", "wr
 
 
 @dataclass(frozen=True)
+class TurnRun:
+    """One measured calibration run's turns (`[calibration] turn_angle_runs`, written by `gridwalk calibrate fit`
+    for a set whose turn calls are coarse): the commanded angles walked, the walked turn per call and the
+    angles the fit then wrote, left and right (deg, positive); the next fit uses them all (calibrate.turn_angle)."""
+
+    on: str
+    gait_set: str
+    walked_angles: tuple[float, float]  # (left, right) commanded turn_angle_deg / turn_angle_right_deg walked
+    deg_per_call: tuple[float, float]  # (left, right) measured
+    wrote_angles: tuple[float, float]
+
+
+TURN_RUN_KEYS = ("on", "gait_set", "left_angle_deg", "right_angle_deg", "left_deg_per_call", "right_deg_per_call",
+                 "wrote_left_deg", "wrote_right_deg")
+
+
+@dataclass(frozen=True)
 class Measured:
     """Per-call figures measured on the real floor ([calibration], written by `gridwalk calibrate fit`); their
     sources and ranges are in the profile's provenance ("calibration.forward_mm_per_call")."""
@@ -238,6 +255,7 @@ class Measured:
     gait_set: str = ""  # the gait set they were measured with ("": the profile's default set)
     forward_yaw_deg_per_call: float | None = None  # heading change per forward call, + = left (None: not measured)
     yaw_runs: tuple[YawRun, ...] = ()  # every forward-yaw run measured so far, oldest first
+    turn_runs: tuple[TurnRun, ...] = ()  # every turn-angle run measured so far, oldest first
 
     @property
     def forward_calls(self) -> int:
@@ -748,15 +766,52 @@ def _measured(c: _Reader) -> Measured | None:
         calls = tuple(calls)
     gait_set = c.string("measured_gait_set") if "measured_gait_set" in c.t else ""
     runs = _yaw_runs(c) if "forward_yaw_runs" in c.t else ()
+    turns = _turn_runs(c) if "turn_angle_runs" in c.t else ()
     missing = [k for k, v in got.items() if v is None]
     if len(missing) == len(MEASURED_FIELDS):
-        if lateral is not None or yaw is not None or date or any(calls) or gait_set or runs:
+        if lateral is not None or yaw is not None or date or any(calls) or gait_set or runs or turns:
             raise c.fail(missing[0], "is missing (the measured figures come together)")
         return None
     if missing:
         raise c.fail(missing[0], "is missing (the measured figures come together)")
     return Measured(got["forward_mm_per_call"], got["turn_left_deg_per_call"], got["turn_right_deg_per_call"],
-                    lateral or 0.0, date, calls, gait_set, yaw, runs)
+                    lateral or 0.0, date, calls, gait_set, yaw, runs, turns)
+
+
+def _run_rows(c: _Reader, key: str, keys: tuple[str, ...]) -> list[tuple[str, dict]]:
+    """The rows of a [calibration] run record (a list of tables with exactly `keys`): (name for errors, row),
+    `on` and `gait_set` checked."""
+    rows = c.raw(key)
+    if not isinstance(rows, list) or not rows or len(rows) > 100:
+        raise c.fail(key, f"must be a list of 1..100 measured runs, got {rows!r}"[:200])
+    out = []
+    for i, r in enumerate(rows):
+        name = f"{key}[{i}]"
+        if not isinstance(r, dict) or set(r) != set(keys):
+            raise c.fail(name, f"must be a table of {', '.join(keys)}, got {r!r}"[:200])
+        on = r["on"].isoformat() if hasattr(r["on"], "isoformat") else r["on"]
+        if not (isinstance(on, str) and re.fullmatch(r"\d{4}-\d{2}-\d{2}", on)):
+            raise c.fail(name + ".on", f"must be a date YYYY-MM-DD, got {on!r}")
+        if not (isinstance(r["gait_set"], str) and _SET_NAME.fullmatch(r["gait_set"])):
+            raise c.fail(name + ".gait_set", f"must be a gait set name, got {r['gait_set']!r}")
+        out.append((name, {**r, "on": on}))
+    return out
+
+
+def _run_number(c: _Reader, name: str, v, lo: float, hi: float) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+        raise c.fail(name, f"must be a number within [{lo:g}, {hi:g}] deg, got {v!r}")
+    return float(v)
+
+
+def _turn_runs(c: _Reader) -> tuple[TurnRun, ...]:
+    """[calibration] turn_angle_runs: rows of TURN_RUN_KEYS (angles and turns per call in (0, 90] deg)."""
+    out = []
+    for name, r in _run_rows(c, "turn_angle_runs", TURN_RUN_KEYS):
+        n = {k: _run_number(c, f"{name}.{k}", r[k], 1e-9, 90.0) for k in TURN_RUN_KEYS[2:]}
+        out.append(TurnRun(r["on"], r["gait_set"], (n["left_angle_deg"], n["right_angle_deg"]),
+                           (n["left_deg_per_call"], n["right_deg_per_call"]), (n["wrote_left_deg"], n["wrote_right_deg"])))
+    return tuple(out)
 
 
 def _yaw_runs(c: _Reader) -> tuple[YawRun, ...]:
