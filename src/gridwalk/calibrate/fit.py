@@ -124,6 +124,8 @@ class Fit:
                 "runs_used": self.yaw_update.runs, "response_gain": self.yaw_update.gain,
                 "secant_gain": self.yaw_update.secant, "converged": self.yaw_update.converged,
                 "best_of_runs": self.yaw_update.best}}),
+            **({} if self.turn_angle is None else {"turn_angle": {
+                k: v["value"] for k, v in self.turn_angle.items()} | {"kept": list(self.turn_converged)}}),
         }
 
 
