@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from gridwalk.calibrate.fit import YAW_CONVERGED, yaw_update
+from gridwalk.calibrate.fit import YAW_CONVERGED, YAW_MAX_RUNS, yaw_update
 from gridwalk.cli import main
 from gridwalk.robot import load_profile
 
@@ -53,11 +53,13 @@ def test_a_run_within_the_threshold_keeps_its_correction():
     assert not yaw_update([(0.0, 1.66), (-1.9, YAW_CONVERGED)]).converged
 
 
-def test_after_three_runs_the_best_measured_correction_is_kept():
-    runs = [(0.0, 0.97), (-0.97, 0.31), (-1.15, 0.6)]  # robot 2: its third run yawed more than its second
+def test_after_the_last_run_the_best_measured_correction_is_kept():
+    runs = [(0.0, 0.97), (-0.97, 0.41), (-1.24, 0.33), (-1.5, 0.45), (-1.3, 0.31)]  # none within 0.3
+    assert YAW_MAX_RUNS == 5
     up = yaw_update(runs)
-    assert up.best and not up.converged and up.new == -0.97
-    assert not yaw_update(runs[:2]).best  # two runs: the line's zero
+    assert up.best and not up.converged and up.new == -1.3
+    assert yaw_update(runs[:3], max_runs=3).new == -1.24
+    assert not yaw_update(runs[:4]).best  # fewer runs: the line's zero
 
 
 def test_the_gain_is_clamped_and_the_result_capped():
@@ -138,3 +140,71 @@ def test_an_edited_correction_is_refused_and_restart_starts_anew(tmp_path, capsy
     rc, p3 = _fit(tmp_path, "p3.toml", "--forward-yaw-deg", "8.5", "--forward-yaw-restart", profile=p2)
     assert rc == 0 and load_profile(p3).gait.forward_yaw_correction_deg == pytest.approx(-1.85)
     assert [r.walked_deg for r in load_profile(p3).measured.yaw_runs] == [-1.0]
+
+
+def test_two_runs_in_the_twin_go_through_the_users_second_fit():
+    """calibration_rounds: the second run is walked with the first fit's profile and fitted with the run it
+    records, as `calibrate fit --profile P2` fits it (fit_profile), so its correction is yaw_update's of both."""
+    import numpy as np
+
+    from gridwalk.calibrate.twin_robot import calibration_rounds
+
+    p = load_profile().with_gait_set("fast")
+    zero = np.zeros(12)
+    zero[2::3] = [-0.64, 0.58, 0.74, 1.03]  # bench_fast robot 3's hip-roll residuals
+    fitted = {"servo_kp_nm_per_rad": 1.695618, "pwm_clock_error": -0.002688, "friction": 0.63}
+    out = list(calibration_rounds(p, zero, fitted, forward_calls=4, turn_calls=1, rounds=2))
+    (p1, f1) = out[0]
+    assert abs(f1.yaw_per_call) > 0.5 and not f1.yaw_update.converged  # so a second run is walked
+    assert len(out) == 2
+    p2, f2 = out[1]
+    c0 = p.gait.forward_yaw_correction_deg or 0.0  # what the shipped set carries
+    assert p1.gait_set == p2.gait_set == "fast" and f1.yaw_update.runs == 1
+    assert p1.gait.forward_yaw_correction_deg == pytest.approx(c0 - f1.yaw_per_call, abs=1e-4)  # one run: c - y
+    assert [r.walked_deg for r in p2.measured.yaw_runs] == [c0, p1.gait.forward_yaw_correction_deg]
+    runs = [(r.walked_deg, r.yaw_deg_per_call) for r in p2.measured.yaw_runs]
+    want = yaw_update(runs, reading=2.0 / 4 / 12 ** 0.5).new
+    assert f2.yaw_update.runs == 2 and p2.gait.forward_yaw_correction_deg == pytest.approx(want, abs=1e-4)
+    assert abs(f2.yaw_per_call) < abs(f1.yaw_per_call)  # the first correction helped
+
+
+FAST = ["--forward-cm", "46", "--forward-calls", "10", "--left-calls", "3", "--right-calls", "3", "--gait-set", "fast",
+        "--date", "2026-12-15"]
+
+
+def test_a_coarse_turn_gets_its_angle_and_the_next_fit_uses_the_record(tmp_path, capsys):
+    """The fast set's turn (3 calls per 90 deg): a left turn 5.9 deg short per 90 gets a larger commanded angle
+    (calibrate.turn_angle, the counts kept); a right turn within 2 deg keeps its angle; both runs recorded."""
+    from gridwalk.calibrate.turn_angle import turn_angle_update
+
+    p1, p2 = tmp_path / "p1.toml", tmp_path / "p2.toml"
+    argv = ["calibrate", "fit", *FAST, "--left-deg", "84.1", "--right-deg", "88.2", "--out", str(p1)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "turn angle left (turn_angle_deg): 28.092 deg commanded" in out and "right (turn_angle_right_deg): kept" in out
+    g = load_profile(p1).with_gait_set("fast")
+    want = turn_angle_update([(26.25, 84.1 / 3)], 3, (20.0, 34.0)).angle_deg
+    assert g.gait.turn_angle_deg == want and g.gait.turn_angle_right_deg == 26.25 and g.turn_calls_per_90 == (3, 3)
+    (run,) = g.measured.turn_runs
+    assert run.walked_angles == (26.25, 26.25) and run.wrote_angles == (want, 26.25)
+    # The second run walked with it turns 92 deg left: one step from both runs (they bracket 90).
+    argv = ["calibrate", "fit", *FAST, "--left-deg", "92.5", "--right-deg", "88.2", "--profile", str(p1), "--out", str(p2)]
+    assert main(argv) == 0
+    g2 = load_profile(p2).with_gait_set("fast")
+    assert g2.gait.turn_angle_deg == turn_angle_update([(26.25, 84.1 / 3), (want, 92.5 / 3)], 3, (20.0, 34.0)).angle_deg
+    assert len(g2.measured.turn_runs) == 2
+    # The standard set (9-10 calls per 90 deg) keeps its angle: its counts are fine enough.
+    p3 = tmp_path / "p3.toml"
+    assert main(["calibrate", "fit", *RUN, "--out", str(p3)]) == 0
+    assert "turn_angle_runs" not in p3.read_text() and load_profile(p3).gait.turn_angle_deg == 14.0
+
+
+def test_an_edited_turn_angle_is_refused(tmp_path, capsys):
+    p1, p2 = tmp_path / "p1.toml", tmp_path / "p2.toml"
+    assert main(["calibrate", "fit", *FAST, "--left-deg", "84.1", "--right-deg", "88.2", "--out", str(p1)]) == 0
+    _edit(p1, "turn_angle_deg = { value = 28.092", "turn_angle_deg = { value = 27.0")
+    capsys.readouterr()
+    rc = main(["calibrate", "fit", *FAST, "--left-deg", "92.5", "--right-deg", "88.2", "--profile", str(p1),
+               "--out", str(p2)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not p2.exists() and "last recorded turn run" in err and len(err.strip().splitlines()) == 1
