@@ -239,6 +239,37 @@ def test_trimmed_text_keeps_other_layouts():
     assert json.dumps(back)  # plain data
 
 
+def test_a_trim_drops_the_calibration_runs_walked_with_the_old_trims(tmp_path, capsys):
+    """`calibrate fit` draws its next update through [calibration]'s recorded runs; runs walked with other trims
+    say nothing about the re-trimmed robot, so a trim that moves a servo drops them (layout kept) and one that
+    moves none keeps them."""
+    cal = tmp_path / "cal.toml"
+    assert main(["calibrate", "fit", "--forward-cm", "46", "--forward-calls", "10", "--left-deg", "280",
+                 "--left-calls", "10", "--right-deg", "290", "--right-calls", "10", "--forward-yaw-deg", "8",
+                 "--gait-set", "fast", "--date", "2026-12-15", "--out", str(cal)]) == 0
+    capsys.readouterr()
+    text = cal.read_text()
+    before = tomllib.loads(text)
+    assert {"forward_yaw_runs", "turn_angle_runs"} <= set(before["calibration"])
+    trims = list(PROFILE.servos.trim_deg)
+    trims[0] += 2.0
+    new = trimmed_profile_text(text, trims, {0: 2.0}, "cal.toml", "2026-12-16")
+    back = tomllib.loads(new)
+    assert "forward_yaw_runs" not in back["calibration"] and "turn_angle_runs" not in back["calibration"]
+    assert {k: v for k, v in back["calibration"].items()} == {
+        k: v for k, v in before["calibration"].items() if k not in ("forward_yaw_runs", "turn_angle_runs")}
+    assert back["gait"] == before["gait"]  # the corrections stay: the next fit starts from them
+    from gridwalk.calibrate.fit import MARK
+
+    def comments(t):
+        return [ln for ln in t.split("\n") if ln.lstrip().startswith("#") and not ln.startswith(MARK)]
+
+    assert comments(new) == comments(text) and comments(text)  # the layout is kept, not re-serialised
+    assert new.count("\n") == text.count("\n") - 2 + 1  # two record lines out, one mark line in
+    same = trimmed_profile_text(text, list(PROFILE.servos.trim_deg), {}, "cal.toml", "2026-12-16")
+    assert tomllib.loads(same)["calibration"] == before["calibration"]
+
+
 def test_jog_limits_on_the_host(tmp_path):
     """gw_jog_limit, the C the UNO runs, on the host: the trim range refuses, the servo limits clamp."""
     import subprocess

@@ -203,6 +203,11 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
     source = f"measured with gridwalk robot trim on {on} (jogged from {source_name}'s trims: {what})"
     want = set_value(data, "servos.trim_deg", [float(t) for t in trims], source=source)
     new = _set_counts(text, "servos", {"trim_deg": want["servos"]["trim_deg"]})
+    stale = stale_run_records(data, moved)
+    for key in stale:  # walked with the old trims: a fit must not draw its line through them
+        del want["calibration"][key]
+    if stale and new is not None:
+        new = _drop_keys(new, "calibration", stale)
     try:
         same = new is not None and tomllib.loads(new) == want
     except tomllib.TOMLDecodeError:
@@ -210,6 +215,30 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
     if not same:  # a layout the line surgery does not understand: the document anew (comments lost)
         new = profile_toml(want)
     return stamped(text, new, f"{source_name} trimmed on {on} by `gridwalk robot trim`")
+
+
+# [calibration] records of measured runs that `calibrate fit` draws its next update through: a run walked with
+# other trims says nothing about this robot, so a trim that moves a servo drops them (the next fit starts anew).
+RUN_RECORDS = ("forward_yaw_runs", "turn_angle_runs")
+
+
+def stale_run_records(data: dict, moved: dict[int, float]) -> list[str]:
+    cal = data.get("calibration")
+    return [k for k in RUN_RECORDS if moved and isinstance(cal, dict) and k in cal]
+
+
+def _drop_keys(text: str, section: str, keys) -> str:
+    """`text` without the one-line `key = ...` entries of `keys` in the table [section]."""
+    from gridwalk.calibrate.fit import _HEADER
+
+    out, inside = [], False
+    for ln in text.split("\n"):
+        if m := _HEADER.match(ln):
+            inside = m.group(1).strip() == section
+        elif inside and ln.split("=", 1)[0].strip() in keys:
+            continue
+        out.append(ln)
+    return "\n".join(out)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -381,6 +410,8 @@ def cmd_robot_trim(args) -> int:
         new_text = trimmed_profile_text(text, t.new_trims(), moved, prof_path.name, on)
         import tomllib
 
+        stale = stale_run_records(tomllib.loads(text), moved)
+
         check_profile(parse_profile(tomllib.loads(new_text), str(out)))  # it must load as a robot profile
         write_text_atomic(out, new_text)
         written = True
@@ -397,6 +428,9 @@ def cmd_robot_trim(args) -> int:
     trims = ", ".join(f"{SERVO_NAMES[j]} {_fmt(t.new_trims()[j])}" for j in moved) or "unchanged"
     print(f"wrote {out}: [servos] trim_deg = old trim + jog ({trims}). The robot holds the jog until it is reset; "
           f"next: gridwalk calibrate neutral --profile {out} --out RUN_DIR, flash it and check the legs")
+    if stale:
+        print(f"dropped [calibration] {', '.join(stale)}: those runs were walked with the old trims, so the next "
+              f"`gridwalk calibrate fit` starts new records (measure a calibration run again with {out})")
     return 0
 
 
