@@ -439,16 +439,35 @@ def calibration_table(f: Fit, old: dict, source_name: str, gait_set: str = "", y
 _HEADER = re.compile(r"^[ \t]*\[([^\[\]]+)\][ \t]*(#.*)?$", re.M)
 
 
+def _table_span(lines: list[str], section: str) -> tuple[int, int] | None:
+    """(header line, end) of the table [section] in a profile's lines; None if there is none."""
+    start = next((i for i, ln in enumerate(lines) if (m := _HEADER.match(ln)) and m.group(1).strip() == section), None)
+    if start is None:
+        return None
+    return start, next((i for i in range(start + 1, len(lines)) if _HEADER.match(lines[i])), len(lines))
+
+
+def _drop_keys(text: str, section: str, keys) -> str:
+    """`text` without the one-line `key = ...` entries of `keys` in the table [section]."""
+    lines = text.split("\n")
+    span = _table_span(lines, section)
+    if span is None:
+        return text
+    start, end = span
+    lines[start + 1:end] = [ln for ln in lines[start + 1:end] if ln.split("=", 1)[0].strip() not in keys]
+    return "\n".join(lines)
+
+
 def _set_counts(text: str, section: str, values: dict) -> str | None:
     """`text` with keys of `values` set in the table [section] (lines replaced, or added after its header);
     None if there is no such table."""
     from gridwalk.robot.profile import _toml_value
 
     lines = text.split("\n")
-    start = next((i for i, ln in enumerate(lines) if (m := _HEADER.match(ln)) and m.group(1).strip() == section), None)
-    if start is None:
+    span = _table_span(lines, section)
+    if span is None:
         return None
-    end = next((i for i in range(start + 1, len(lines)) if _HEADER.match(lines[i])), len(lines))
+    start, end = span
     todo = dict(values)
     for i in range(start + 1, end):
         key = lines[i].split("=", 1)[0].strip()

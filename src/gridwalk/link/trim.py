@@ -195,7 +195,7 @@ def trimmed_profile_text(text: str, trims: list[float], moved: dict[int, float],
     elsewhere kept when the text allows it), under gridwalk's first-line mark."""
     import tomllib
 
-    from gridwalk.calibrate.fit import _set_counts, stamped
+    from gridwalk.calibrate.fit import _drop_keys, _set_counts, stamped
     from gridwalk.robot.profile import profile_toml, set_value
 
     data = tomllib.loads(text)
@@ -225,20 +225,6 @@ RUN_RECORDS = ("forward_yaw_runs", "turn_angle_runs")
 def stale_run_records(data: dict, moved: dict[int, float]) -> list[str]:
     cal = data.get("calibration")
     return [k for k in RUN_RECORDS if moved and isinstance(cal, dict) and k in cal]
-
-
-def _drop_keys(text: str, section: str, keys) -> str:
-    """`text` without the one-line `key = ...` entries of `keys` in the table [section]."""
-    from gridwalk.calibrate.fit import _HEADER
-
-    out, inside = [], False
-    for ln in text.split("\n"):
-        if m := _HEADER.match(ln):
-            inside = m.group(1).strip() == section
-        elif inside and ln.split("=", 1)[0].strip() in keys:
-            continue
-        out.append(ln)
-    return "\n".join(out)
 
 
 # ---------------------------------------------------------------------------------------------------------
